@@ -1,0 +1,52 @@
+"""Sparse stiffness: K = B^T C B with C block-diagonal (w_q D_q), one 3 x 3 block per point."""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+
+from .region import Region
+
+
+def point_stiffness(D: np.ndarray, n_points: int) -> np.ndarray:
+    """Broadcast a (3, 3) stiffness, or check an (n_points, 3, 3) one."""
+    D = np.asarray(D, float)
+    if D.shape == (3, 3):
+        return np.broadcast_to(D, (n_points, 3, 3))
+    if D.shape != (n_points, 3, 3):
+        raise ValueError(f"stiffness must be (3, 3) or ({n_points}, 3, 3), got {D.shape}")
+    return D
+
+
+def block_diagonal(blocks: np.ndarray) -> sp.bsr_matrix:
+    n = len(blocks)
+    return sp.bsr_matrix((np.ascontiguousarray(blocks), np.arange(n), np.arange(n + 1)), shape=(3 * n, 3 * n))
+
+
+def assemble_stiffness(region: Region, D: np.ndarray, B: sp.csr_matrix | None = None,
+                       weights: np.ndarray | None = None) -> sp.csr_matrix:
+    """Stiffness sum_q w_q B_q^T D_q B_q (N/mm) over all integration points, or over the rows of B given.
+
+    D: (3, 3) for a homogeneous body or (n_points, 3, 3) per integration point.
+    """
+    B = region.strain_operator if B is None else B
+    w = region.weights if weights is None else weights
+    C = block_diagonal(point_stiffness(D, len(w)) * w[:, None, None])
+    K = (B.T @ (C @ B)).tocsr()
+    K.sort_indices()
+    return K
+
+
+def strains(region: Region, u: np.ndarray) -> np.ndarray:
+    """(n_points, 3) strains (eps_xx, eps_yy, gamma_xy) at the integration points."""
+    return (region.strain_operator @ u).reshape(-1, 3)
+
+
+def stresses(D: np.ndarray, strain: np.ndarray) -> np.ndarray:
+    """(n, 3) stresses from (3, 3) or (n, 3, 3) stiffness and (n, 3) strains."""
+    return np.einsum("...ij,...j->...i", D, strain)
+
+
+def internal_force(region: Region, stress: np.ndarray) -> np.ndarray:
+    """sum_q w_q B_q^T sigma_q."""
+    return region.strain_operator.T @ (stress * region.weights[:, None]).ravel()

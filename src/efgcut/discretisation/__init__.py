@@ -1,0 +1,9 @@
+"""Discretisation: node clouds, background cells and the nodes' domains of influence."""
+
+from .cells import Cells, merge_cells, polygon_areas, structured_cells, unique_points
+from .nodes import grid_nodes, jitter_interior, nodal_spacing, support_radii
+
+__all__ = [
+    "Cells", "grid_nodes", "jitter_interior", "merge_cells", "nodal_spacing", "polygon_areas",
+    "structured_cells", "support_radii", "unique_points",
+]

@@ -1,0 +1,140 @@
+"""Sparse direct solvers behind one interface, chosen by name with a graceful fallback.
+
+Backends, fastest first on a 2-core machine for a 9,300-node EFG stiffness (MEASURED.md):
+'pardiso' (MKL PARDISO through pypardiso; SPD mode for symmetric matrices), 'cholmod'
+(scikit-sparse, if installed), 'superlu' (SciPy's SuperLU with a minimum-degree ordering on
+A^T + A, 3-4 x faster than SciPy's default here) and 'scipy' (SciPy's default SuperLU/COLAMD,
+kept as the reference). 'auto' picks the first that imports.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from ..errors import SettingError, SolverError
+
+BACKENDS = ("pardiso", "cholmod", "superlu", "scipy")
+
+
+class Factorization(Protocol):
+    backend: str
+
+    def solve(self, b: np.ndarray) -> np.ndarray: ...
+
+
+def backend_available(name: str) -> bool:
+    if name == "pardiso":
+        return importlib.util.find_spec("pypardiso") is not None
+    if name == "cholmod":
+        return importlib.util.find_spec("sksparse") is not None
+    return name in ("superlu", "scipy")
+
+
+def available_backends() -> list[str]:
+    return [b for b in BACKENDS if backend_available(b)]
+
+
+def resolve_backend(name: str = "auto", symmetric: bool = True) -> str:
+    if name == "auto":
+        for b in BACKENDS:
+            if b == "cholmod" and not symmetric:
+                continue
+            if backend_available(b):
+                return b
+    if name not in BACKENDS:
+        raise SettingError("linear_solver", f"unknown backend {name!r}", f"use 'auto' or one of {list(BACKENDS)}")
+    if not backend_available(name):
+        raise SettingError("linear_solver", f"backend {name!r} is not installed here",
+                           f"install it or use one of {available_backends()} ('auto' chooses)")
+    if name == "cholmod" and not symmetric:
+        raise SettingError("linear_solver", "cholmod needs a symmetric matrix", "use 'pardiso' or 'superlu'")
+    return name
+
+
+class _Pardiso:
+    backend = "pardiso"
+
+    def __init__(self, K: sp.csr_matrix, symmetric: bool):
+        import pypardiso
+
+        self._A = sp.triu(K, format="csr") if symmetric else K.tocsr()
+        self._A.sort_indices()
+        self._solver = pypardiso.PyPardisoSolver(mtype=2 if symmetric else 11)
+        try:
+            self._solver.factorize(self._A)
+        except pypardiso.pardiso_wrapper.PyPardisoError as err:
+            if not symmetric:
+                raise SolverError(f"PARDISO could not factorise the matrix ({err})") from None
+            # Not positive definite (e.g. a degraded or unconstrained body): fall back to LU.
+            self._A = K.tocsr()
+            self._A.sort_indices()
+            self._solver = pypardiso.PyPardisoSolver(mtype=11)
+            self._solver.factorize(self._A)
+
+    def solve(self, b):
+        return self._solver.solve(self._A, np.asarray(b, float))
+
+    def __del__(self):
+        try:
+            self._solver.free_memory(everything=True)
+        except Exception:
+            pass
+
+
+class _Cholmod:
+    backend = "cholmod"
+
+    def __init__(self, K, symmetric):
+        from sksparse.cholmod import cholesky
+
+        self._factor = cholesky(K.tocsc())
+
+    def solve(self, b):
+        return self._factor(np.asarray(b, float))
+
+
+@dataclass
+class _SuperLU:
+    K: sp.spmatrix
+    symmetric: bool
+    permc_spec: str | None = None
+    backend: str = "superlu"
+
+    def __post_init__(self):
+        spec = self.permc_spec or ("MMD_AT_PLUS_A" if self.symmetric else "COLAMD")
+        try:
+            self._lu = spla.splu(self.K.tocsc(), permc_spec=spec)
+        except RuntimeError as err:
+            raise SolverError(f"SuperLU could not factorise the matrix ({err}): it is singular; "
+                              "check that the supports remove every rigid-body motion") from None
+
+    def solve(self, b):
+        return self._lu.solve(np.asarray(b, float))
+
+
+def factorize(K: sp.spmatrix, backend: str = "auto", symmetric: bool = True) -> Factorization:
+    """Factorise a square sparse matrix with the named backend ('auto' picks the fastest installed)."""
+    name = resolve_backend(backend, symmetric)
+    if name == "pardiso":
+        return _Pardiso(K, symmetric)
+    if name == "cholmod":
+        return _Cholmod(K, symmetric)
+    if name == "superlu":
+        return _SuperLU(K, symmetric)
+    fac = _SuperLU(K, symmetric, permc_spec="COLAMD")
+    fac.backend = "scipy"
+    return fac
+
+
+def solve(K: sp.spmatrix, b: np.ndarray, backend: str = "auto", symmetric: bool = True) -> np.ndarray:
+    """Solve K x = b once; raises SolverError if the result is not finite."""
+    x = factorize(K, backend, symmetric).solve(b)
+    if not np.all(np.isfinite(x)):
+        raise SolverError("the linear solve gave non-finite values: the stiffness is singular; check the supports")
+    return x
