@@ -2,10 +2,10 @@
 
 from .loads import Dirichlet, body_load, boundary_selection, dirichlet_terms, traction_load
 from .region import Boundary, Region, build_region, strain_operator, vector_operator
-from .stiffness import assemble_stiffness, internal_force, point_stiffness, strains, stresses
+from .stiffness import assemble_stiffness, internal_force, point_stiffness, stiffness_from, strains, stresses
 
 __all__ = [
     "Boundary", "Dirichlet", "Region", "assemble_stiffness", "body_load", "boundary_selection", "build_region",
-    "internal_force", "dirichlet_terms", "point_stiffness", "strain_operator", "strains", "stresses",
+    "internal_force", "dirichlet_terms", "point_stiffness", "stiffness_from", "strain_operator", "strains", "stresses",
     "traction_load", "vector_operator",
 ]

@@ -23,16 +23,19 @@ def block_diagonal(blocks: np.ndarray) -> sp.bsr_matrix:
     return sp.bsr_matrix((np.ascontiguousarray(blocks), np.arange(n), np.arange(n + 1)), shape=(3 * n, 3 * n))
 
 
-def assemble_stiffness(region: Region, D: np.ndarray, B: sp.csr_matrix | None = None,
-                       weights: np.ndarray | None = None) -> sp.csr_matrix:
-    """Stiffness sum_q w_q B_q^T D_q B_q (N/mm) over all integration points, or over the rows of B given.
+def assemble_stiffness(region: Region, D: np.ndarray) -> sp.csr_matrix:
+    """Stiffness sum_q w_q B~_q^T D_q B_q (N/mm) over all integration points.
 
-    D: (3, 3) for a homogeneous body or (n_points, 3, 3) per integration point.
+    D: (3, 3) for a homogeneous body or (n_points, 3, 3) per integration point. B~ is the test
+    strain operator (equal to B except for 'vci' integration, where K is unsymmetric).
     """
-    B = region.strain_operator if B is None else B
-    w = region.weights if weights is None else weights
-    C = block_diagonal(point_stiffness(D, len(w)) * w[:, None, None])
-    K = (B.T @ (C @ B)).tocsr()
+    return stiffness_from(region.test_strain_operator, region.strain_operator, region.weights, D)
+
+
+def stiffness_from(B_test: sp.csr_matrix, B: sp.csr_matrix, weights: np.ndarray, D: np.ndarray) -> sp.csr_matrix:
+    """sum_q w_q B_test_q^T D_q B_q over the points (rows) given; D (3, 3) or (n, 3, 3)."""
+    C = block_diagonal(point_stiffness(D, len(weights)) * weights[:, None, None])
+    K = (B_test.T @ (C @ B)).tocsr()
     K.sort_indices()
     return K
 
@@ -48,5 +51,5 @@ def stresses(D: np.ndarray, strain: np.ndarray) -> np.ndarray:
 
 
 def internal_force(region: Region, stress: np.ndarray) -> np.ndarray:
-    """sum_q w_q B_q^T sigma_q."""
-    return region.strain_operator.T @ (stress * region.weights[:, None]).ravel()
+    """sum_q w_q B~_q^T sigma_q."""
+    return region.test_strain_operator.T @ (stress * region.weights[:, None]).ravel()

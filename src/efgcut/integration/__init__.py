@@ -4,7 +4,7 @@ from .quadrature import (BoundaryQuadrature, EdgePoints, GaussPoints, SubcellMes
                          edge_points, gauss_legendre_unit, gauss_points, subdivide)
 from .smoothing import smoothing_operators
 
-INTEGRATION_RULES = ("smoothed", "gauss")
+INTEGRATION_RULES = ("consistent", "vci", "gauss", "smoothed")
 
 __all__ = [
     "BoundaryQuadrature", "EdgePoints", "GaussPoints", "INTEGRATION_RULES", "SubcellMesh",

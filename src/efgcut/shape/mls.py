@@ -58,19 +58,21 @@ def shape_functions(
     support: str = "circular",
     derivatives: bool = True,
     min_rcond: float = DEFAULT_MIN_RCOND,
+    neighbours: Neighbours | None = None,
 ) -> ShapeFunctions:
     """MLS shape functions and (optionally) both derivatives at every point, in one vectorised call.
 
     points: (n, 2) evaluation points; nodes: (N, 2); radii: (N,) support radii (rectangular
     supports also accept (N, 2) half-widths); weight: 'cubic' or 'quartic'; support: 'circular'
-    or 'rectangular'. Raises SingularMomentMatrixError naming the first bad point, how many nodes
+    or 'rectangular'; neighbours: a precomputed find_neighbours result for these points. Raises SingularMomentMatrixError naming the first bad point, how many nodes
     cover it and by what factor the supports would have to grow.
     """
     points = validate_points(points, "evaluation points")
     nodes = validate_points(nodes, "nodes")
     radii = validate_radii(radii, len(nodes), support)
     w_fun = weight_function(weight)
-    neighbours = find_neighbours(points, nodes, radii, support)
+    if neighbours is None:
+        neighbours = find_neighbours(points, nodes, radii, support)
     n, k = neighbours.indices.shape
     phi = np.zeros((n, k))
     dphi_dx = np.zeros((n, k)) if derivatives else None
