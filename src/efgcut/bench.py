@@ -1,0 +1,90 @@
+"""Benchmark of the EFG core: time of each phase and peak memory at several node counts.
+
+Each size runs in a fresh process so that its peak memory is its own. The problem is the one of
+MEASURED.md: a 10 x 5 mm UD-GFRP plate, fibres at 30 deg, regular nodes with one background cell
+per node spacing, the bottom edge clamped and the top edge loaded.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import resource
+import time
+
+import numpy as np
+
+#: (nodes along x, nodes along y) giving about 2,000, 9,300 and 40,000 nodes on 10 x 5 mm.
+LADDER = {2016: (63, 32), 9288: (129, 72), 39903: (283, 141)}
+
+
+def _peak_mb() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def bench_case(nx: int, ny: int, d_max: float = 2.0, weight: str = "cubic", integration: str = "consistent",
+               backends: tuple[str, ...] = ("pardiso", "superlu")) -> dict:
+    from .assembly import Dirichlet, assemble_stiffness, build_region, dirichlet_terms, traction_load
+    from .discretisation import grid_nodes, structured_cells
+    from .material import UD_GFRP
+    from .solver import available_backends, factorize
+
+    xs, ys = np.linspace(0.0, 10.0, nx), np.linspace(0.0, 5.0, ny)
+    t0 = time.perf_counter()
+    region = build_region(grid_nodes(xs, ys), structured_cells(xs, ys), d_max, weight, "circular", integration)
+    t_region = time.perf_counter() - t0
+    D = UD_GFRP.stiffness(30.0)
+    t = time.perf_counter()
+    K = assemble_stiffness(region, D)
+    t_stiff = time.perf_counter() - t
+    t = time.perf_counter()
+    Kd, Fd = dirichlet_terms(region, [Dirichlet("bottom", lambda p, n: p[:, 1] < 1e-9)], UD_GFRP.stiffness_scale, D=D)
+    F = traction_load(region, (0.0, -10.0), lambda p, n: p[:, 1] > 5.0 - 1e-9)
+    A = (K + Kd).tocsr()
+    t_bc = time.perf_counter() - t
+    out = {
+        "nodes": region.n_nodes, "dofs": region.n_dof, "integration_points": region.n_points, "stiffness_nnz": int(A.nnz),
+        "d_max": d_max, "weight": weight, "integration": integration,
+        "neighbours_s": region.timings.get("neighbours", 0.0),
+        "shape_functions_s": region.timings.get("shape_functions", 0.0) + region.timings.get("smoothing", 0.0),
+        "region_total_s": t_region, "stiffness_s": t_stiff, "boundary_conditions_s": t_bc,
+        "setup_peak_memory_mb": _peak_mb(), "solve_s": {},
+    }
+    reference = None
+    for name in backends:
+        if name not in available_backends():
+            continue
+        t = time.perf_counter()
+        x = factorize(A, name, symmetric=region.symmetric).solve(F + Fd)
+        out["solve_s"][name] = time.perf_counter() - t
+        if reference is None:
+            reference = x
+            out["peak_memory_mb"] = _peak_mb()
+        else:
+            out.setdefault("max_relative_difference", {})[name] = float(np.abs(x - reference).max() / np.abs(reference).max())
+    return out
+
+
+def _child(queue, args, kwargs):
+    try:
+        queue.put(bench_case(*args, **kwargs))
+    except BaseException as err:  # reported in the parent
+        queue.put({"error": f"{type(err).__name__}: {err}"})
+
+
+def run_isolated(nx: int, ny: int, **kwargs) -> dict:
+    ctx = mp.get_context("spawn")
+    queue = ctx.Queue()
+    proc = ctx.Process(target=_child, args=(queue, (nx, ny), kwargs))
+    proc.start()
+    result = queue.get()
+    proc.join()
+    return result
+
+
+def run_ladder(sizes=tuple(LADDER), **kwargs) -> list[dict]:
+    return [run_isolated(*LADDER[n], **kwargs) if n in LADDER else run_isolated(*_grid_for(n), **kwargs) for n in sizes]
+
+
+def _grid_for(n_nodes: int) -> tuple[int, int]:
+    ny = max(2, int(round(np.sqrt(n_nodes / 2.0))))
+    return max(2, int(round(n_nodes / ny))), ny

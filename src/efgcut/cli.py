@@ -1,0 +1,135 @@
+"""Command-line interface: `efgcut verify`, `efgcut bench`.
+
+Every expected failure (bad input, singular moment matrix, solver failure) is an EfgcutError: the
+CLI prints its message and exits with status 2, without a traceback.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+import tempfile
+from pathlib import Path
+from typing import Optional
+
+import typer
+from rich.console import Console
+from rich.table import Table
+
+from . import __version__
+from .errors import EfgcutError
+
+app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
+                  help="efgcut: Element-Free Galerkin simulation of orthogonal cutting of fibre composites.")
+console = Console()
+err_console = Console(stderr=True)
+
+
+def write_json_atomic(path: Path, data: dict) -> None:
+    """Write JSON to a temporary file beside path, then rename: never a half-written file."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w") as fh:
+            json.dump(data, fh, indent=2, default=float)
+            fh.write("\n")
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def _fmt(v) -> str:
+    return f"{v:.2e}" if isinstance(v, float) else str(v)
+
+
+@app.command()
+def verify(json_file: Optional[Path] = typer.Option(None, "--json", help="Also write the results to this JSON file.")) -> None:
+    """Run the verification suite of the EFG core against exact answers; exit 1 if any check fails."""
+    from .verification import run_all
+
+    with console.status("running the verification suite ..."):
+        result = run_all()
+    table = Table(title="efgcut verify: EFG core against exact answers")
+    table.add_column("check")
+    table.add_column("result")
+    table.add_column("measured")
+    for c in result["checks"]:
+        shown = {k: v for k, v in c.items() if k not in ("name", "passed", "required", "tolerance")}
+        measured = ", ".join(f"{k}={_fmt(v)}" for k, v in list(shown.items())[:4])
+        table.add_row(c["name"], "[green]pass[/]" if c["passed"] else "[red]FAIL[/]", measured)
+    console.print(table)
+    for weight, study in result["cantilever"]["by_weight"].items():
+        t = Table(title=f"Timoshenko cantilever, {weight} spline, d_max 2, consistent 2 x 2 integration")
+        for col in ("nodes", "h", "rel. L2 error", "rel. energy error"):
+            t.add_column(col, justify="right")
+        for n, h, l2, en in zip(study["nodes"], study["h"], study["l2_error"], study["energy_error"]):
+            t.add_row(str(n), f"{h:.4g}", f"{l2:.3e}", f"{en:.3e}")
+        t.caption = f"rates: L2 {study['l2_rate']:.2f}, energy {study['energy_rate']:.2f}"
+        console.print(t)
+    n_fail = sum(not c["passed"] for c in result["checks"])
+    console.print(f"{len(result['checks']) - n_fail} passed, {n_fail} failed in {result['seconds']:.1f} s")
+    if json_file:
+        write_json_atomic(json_file, result)
+        console.print(f"wrote {json_file}")
+    raise typer.Exit(1 if n_fail else 0)
+
+
+@app.command()
+def bench(json_file: Optional[Path] = typer.Option(None, "--json", help="Also write the figures to this JSON file."),
+          nodes: str = typer.Option("2016,9288,39903", help="Comma-separated node counts."),
+          dmax: float = typer.Option(2.0, "--dmax", help="Support size factor d_max."),
+          weight: str = typer.Option("cubic", help="Weight function: cubic or quartic."),
+          integration: str = typer.Option("consistent", help="consistent, gauss, smoothed or vci."),
+          backends: str = typer.Option("pardiso,superlu", help="Sparse solvers to time, comma-separated.")) -> None:
+    """Time each phase of the EFG core (neighbours, shape functions, stiffness, solve) and peak memory."""
+    from .bench import run_ladder
+
+    sizes = _int_list(nodes, "--nodes")
+    rows = []
+    for n in sizes:
+        with console.status(f"benchmarking about {n} nodes ..."):
+            r = run_ladder((n,), d_max=dmax, weight=weight, integration=integration,
+                           backends=tuple(b.strip() for b in backends.split(",") if b.strip()))[0]
+        if "error" in r:
+            raise EfgcutError(r["error"])
+        rows.append(r)
+        solves = ", ".join(f"{k} {v:.3f} s" for k, v in r["solve_s"].items())
+        console.print(
+            f"{r['nodes']:>6} nodes {r['dofs']:>6} dofs | neighbours {r['neighbours_s']:.3f} s | shape functions "
+            f"{r['shape_functions_s']:.3f} s | region {r['region_total_s']:.3f} s | stiffness {r['stiffness_s']:.3f} s | "
+            f"BCs {r['boundary_conditions_s']:.3f} s | factor+solve: {solves} | peak {r.get('peak_memory_mb', 0):.0f} MB"
+        )
+    if json_file:
+        write_json_atomic(json_file, {"efgcut_version": __version__, "cases": rows})
+        console.print(f"wrote {json_file}")
+
+
+@app.command()
+def version() -> None:
+    """Print the efgcut version."""
+    console.print(__version__)
+
+
+def _int_list(text: str, option: str) -> list[int]:
+    try:
+        values = [int(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise EfgcutError(f"option {option}: {text!r} is not a comma-separated list of whole numbers") from None
+    if not values or min(values) < 10:
+        raise EfgcutError(f"option {option}: give node counts of at least 10, e.g. 2016,9288")
+    return values
+
+
+def main() -> None:
+    try:
+        app()
+    except EfgcutError as err:
+        err_console.print(f"[bold red]efgcut: error:[/] {err}")
+        sys.exit(2)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,39 @@
+import numpy as np
+import pytest
+
+from efgcut.errors import SettingError
+from efgcut.material import UD_GFRP, OrthotropicMaterial, isotropic, stress_rotation, strain_rotation
+from efgcut.verification import checks
+
+
+@pytest.mark.parametrize("check", checks.check_material(), ids=lambda c: c.name)
+def test_material_checks(check):
+    assert check.passed, check.metrics
+
+
+def test_rotations_are_mutually_inverse_transposes():
+    for t in (0.0, 17.0, 45.0, 90.0):
+        assert np.allclose(np.linalg.inv(strain_rotation(t)).T, stress_rotation(t), atol=1e-14)
+
+
+def test_fibre_direction_stress_maps_to_sigma11():
+    # A uniaxial stress along fibres at 30 deg is pure sigma_11 in material axes.
+    t = np.deg2rad(30.0)
+    s = 100.0
+    c, si = np.cos(t), np.sin(t)
+    sxy = np.array([s * c * c, s * si * si, s * c * si])
+    assert np.allclose(UD_GFRP.rotated(30.0).to_material_axes(sxy), [s, 0.0, 0.0], atol=1e-12)
+
+
+def test_degradation_only_softens():
+    D0 = UD_GFRP.stiffness(45.0)
+    for f in ([0.01, 0.01, 0.01], [1, 0.01, 0.2], [1, 0.01, 0.01]):
+        D = UD_GFRP.stiffness(45.0, np.array(f, float))
+        assert np.linalg.eigvalsh(D0 - D).min() > -1e-9 * np.abs(D0).max()
+
+
+def test_invalid_constants_are_named():
+    with pytest.raises(SettingError, match="E2"):
+        OrthotropicMaterial(E1=1.0, E2=-1.0, nu12=0.3, G12=1.0)
+    with pytest.raises(SettingError, match="nu"):
+        isotropic(1.0, 0.6)
