@@ -1,4 +1,4 @@
-"""Command-line interface: `efgcut verify`, `efgcut bench`.
+"""Command-line interface: `efgcut run`, `efgcut verify`, `efgcut bench`.
 
 Every expected failure (bad input, singular moment matrix, solver failure) is an EfgcutError: the
 CLI prints its message and exits with status 2, without a traceback.
@@ -105,6 +105,43 @@ def bench(json_file: Optional[Path] = typer.Option(None, "--json", help="Also wr
     if json_file:
         write_json_atomic(json_file, {"efgcut_version": __version__, "cases": rows})
         console.print(f"wrote {json_file}")
+
+
+@app.command()
+def run(
+    rake: Optional[float] = typer.Option(None, "--rake", help="Rake angle, deg (-30 .. 45; default 5)."),
+    fibre_angle: Optional[float] = typer.Option(None, "--fibre-angle", help="Fibre orientation theta, deg (0 .. 90; default 45)."),
+    depth: Optional[float] = typer.Option(None, "--depth", help="Depth of cut, mm (default 0.2)."),
+    clearance: Optional[float] = typer.Option(None, "--clearance", help="Clearance angle, deg (default 6)."),
+    edge_radius: Optional[float] = typer.Option(None, "--edge-radius", help="Cutting-edge radius, mm (default 0 = sharp)."),
+    friction: Optional[float] = typer.Option(None, "--friction", help="Coulomb friction coefficient (default 0.5)."),
+    dmax: Optional[float] = typer.Option(None, "--dmax", help="Support size factor d_max (default 1.5)."),
+    weight: Optional[str] = typer.Option(None, "--weight", help="MLS weight: cubic or quartic (default cubic)."),
+    nodes: Optional[int] = typer.Option(None, "--nodes", help="Target node count (default 9288)."),
+    config: Optional[Path] = typer.Option(None, "--config", help="TOML file with any settings (see docs/cutting.md)."),
+    out: Optional[Path] = typer.Option(None, "--out", help="Output folder (default a new folder under ./runs)."),
+    vtk: bool = typer.Option(True, "--vtk/--no-vtk", help="Write the ParaView collection."),
+    quiet: bool = typer.Option(False, "--quiet", help="No progress bar."),
+) -> None:
+    """Simulate orthogonal cutting until the first chip is complete; print Fc and Ft."""
+    from .cutting.config import load_config, make_case
+    from .cutting.run import default_run_folder, run_case
+
+    settings = load_config(config) if config else {}
+    given = {"rake_deg": rake, "fibre_angle_deg": fibre_angle, "depth_mm": depth, "clearance_deg": clearance,
+             "edge_radius_mm": edge_radius, "friction": friction, "d_max": dmax, "weight": weight, "nodes": nodes}
+    settings.update({k: v for k, v in given.items() if v is not None})
+    case = make_case(**settings)
+    folder = out or default_run_folder(case)
+    if (Path(folder) / "summary.json").exists():
+        raise EfgcutError(f"--out {folder}: holds a finished run already; choose another folder or remove it")
+    result, data = run_case(case, folder, show_progress=not quiet, vtk=vtk)
+    state = "chip complete" if result.chip_complete else "NO chip by max_advance_mm"
+    console.print(f"[bold]{state}[/] at tool advance {result.final.advance * 1000:.2f} µm, "
+                  f"{data['n_nodes']} nodes, {data['n_increments']} increments, {data['wall_time_s']:.1f} s")
+    console.print(f"cutting force Fc = [bold]{result.cutting_force:.2f}[/] N/mm   thrust force Ft = [bold]{result.thrust_force:.2f}[/] N/mm"
+                  f"   (peaks {result.peak_cutting_force:.2f} / {result.peak_thrust_force:.2f})")
+    console.print(f"results in {folder}")
 
 
 @app.command()

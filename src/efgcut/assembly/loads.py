@@ -79,7 +79,7 @@ def dirichlet_terms(region: Region, conditions: list[Dirichlet], modulus: float,
     if not conditions:
         raise SettingError("boundary conditions", "none given", "constrain at least the rigid-body motions")
     q, phi_b = region.boundary.quadrature, region.boundary.phi
-    spacing = phi_b @ (region.radii / region.d_max if region.radii.ndim == 1 else region.radii.min(1) / region.d_max)
+    spacing = phi_b @ (region.radii if region.radii.ndim == 1 else region.radii.min(axis=1)) / region.d_max
     a = np.full(len(q.points), float(alpha)) if alpha is not None else penalty_scale * modulus / spacing
     if not np.all(np.isfinite(a)) or np.any(a <= 0):
         raise SettingError("penalty", "the penalty parameter must be finite and > 0", "use a positive penalty_scale")

@@ -172,7 +172,7 @@ def build_region(
         raise SettingError("nodes", f"{len(nodes)} node(s) given", "use at least 3 nodes not on one line")
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
-    radii = support_radii(nodes, cells, d_max)
+    radii = support_radii(nodes, cells, d_max, support)
     # Smoothing domains: sub-cells for 'smoothed', whole cells for 'consistent'; the boundary rule
     # lives on the same edges so that loads and the consistency condition share their points.
     mesh = subdivide(cells, order if integration == "smoothed" else 1)

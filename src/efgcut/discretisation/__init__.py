@@ -1,9 +1,9 @@
 """Discretisation: node clouds, background cells and the nodes' domains of influence."""
 
 from .cells import Cells, merge_cells, polygon_areas, structured_cells, unique_points
-from .nodes import grid_nodes, jitter_interior, nodal_spacing, support_radii
+from .nodes import grid_nodes, jitter_interior, nodal_spacing, nodal_spacing_xy, support_radii
 
 __all__ = [
-    "Cells", "grid_nodes", "jitter_interior", "merge_cells", "nodal_spacing", "polygon_areas",
+    "Cells", "grid_nodes", "jitter_interior", "merge_cells", "nodal_spacing", "nodal_spacing_xy", "polygon_areas",
     "structured_cells", "support_radii", "unique_points",
 ]

@@ -37,8 +37,26 @@ def nodal_spacing(nodes: np.ndarray, cells: Cells, n_cells: int = 4) -> np.ndarr
     return np.sqrt(cells.areas[np.atleast_2d(idx.T).T].mean(axis=1))
 
 
-def support_radii(nodes: np.ndarray, cells: Cells, d_max: float) -> np.ndarray:
-    """Support radius d_max * l_I of every node (MODEL.md section 3)."""
+def nodal_spacing_xy(nodes: np.ndarray, cells: Cells, n_cells: int = 4) -> np.ndarray:
+    """Local nodal spacing in x and in y, (N, 2): mean extents of the cells around each node.
+
+    For graded tensor-product cells whose aspect ratio departs from one, where a single length
+    cannot describe the spacing; on square cells it equals nodal_spacing in both columns.
+    """
+    k = min(n_cells, cells.n_cells)
+    _, idx = cKDTree(cells.centroids).query(nodes, k=k)
+    corners = cells.corners
+    extent = corners.max(axis=1) - corners.min(axis=1)  # (n_cells, 2)
+    return extent[np.atleast_2d(idx.T).T].mean(axis=1)
+
+
+def support_radii(nodes: np.ndarray, cells: Cells, d_max: float, support: str = "circular") -> np.ndarray:
+    """Support sizes of every node (MODEL.md section 3).
+
+    circular: radius d_max * l_I, (N,); rectangular: half-widths d_max * (l_Ix, l_Iy), (N, 2).
+    """
     if not np.isfinite(d_max) or d_max <= 0:
         raise SettingError("d_max", f"must be a finite number > 0, got {d_max!r}", "use d_max between 1 and 3 (default 1.5 to 2)")
+    if support == "rectangular":
+        return d_max * nodal_spacing_xy(nodes, cells)
     return d_max * nodal_spacing(nodes, cells)

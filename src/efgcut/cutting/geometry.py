@@ -1,0 +1,165 @@
+"""The workpiece of an orthogonal cut: its step, graded background cells and node cloud.
+
+Coordinates (MODEL.md 1): x along the cut (the tool moves in +x), y up; workpiece [0, L] x [0, H];
+cutting plane y_c = H - a. At the start the layer above the cutting plane is gone for x left of
+the step face, which runs from the tool tip (x0, y_c) along the rake face (or vertically).
+
+Cells are a graded tensor-product grid, finest around the tool tip and through the chip layer;
+the chip layer's cells are sheared to follow the inclined step face. Nodes sit at the cell centres
+plus the midpoints of the boundary edges and the domain's corners: with nodes off the cell edges,
+every quadrature and edge point is covered by nodes on both sides, so d_max = 1 keeps the moment
+matrix invertible (the seed's rule of thumb).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+
+from ..discretisation.cells import Cells, merge_cells, structured_cells, unique_points
+from ..errors import SettingError
+from ..integration.quadrature import subdivide
+from .config import CuttingCase
+
+
+def graded_lines(start: float, end: float, fine_lo: float, fine_hi: float, h: float, ratio: float,
+                 h_max: float) -> np.ndarray:
+    """Increasing coordinates from start to end: spacing h on [fine_lo, fine_hi], growing by ratio outside.
+
+    fine_lo and fine_hi are grid lines; the graded parts are scaled so that they end exactly on
+    start and end.
+    """
+    n_fine = max(1, int(round((fine_hi - fine_lo) / h)))
+    fine = np.linspace(fine_lo, fine_hi, n_fine + 1)
+
+    def grow(length: float) -> np.ndarray:
+        if length <= 1e-12:
+            return np.zeros(0)
+        steps, total, step = [], 0.0, h
+        while total < length - 1e-12:
+            step = min(step * ratio, h_max)
+            steps.append(step)
+            total += step
+        steps = np.array(steps) * (length / total)
+        return np.cumsum(steps)
+
+    left = fine_lo - grow(fine_lo - start)[::-1]
+    right = fine_hi + grow(end - fine_hi)
+    return np.concatenate([left, fine, right])
+
+
+@dataclass(frozen=True)
+class Workpiece:
+    """Geometry and discretisation of the workpiece for one case."""
+
+    case: CuttingCase
+    cells: Cells
+    nodes: np.ndarray
+    h_fine: float
+
+    @property
+    def y_cut(self) -> float:
+        return self.case.cutting_plane_y
+
+    @property
+    def x_tip(self) -> float:
+        return self.case.tool_start_mm
+
+    def step_x(self, y: np.ndarray) -> np.ndarray:
+        """x of the step face at height y (y_c <= y <= H)."""
+        slope = np.tan(np.deg2rad(self.case.rake_deg)) if self.case.step_face == "rake" else 0.0
+        return self.x_tip - (np.asarray(y, float) - self.y_cut) * slope
+
+    def outline(self) -> np.ndarray:
+        """Domain polygon, counter-clockwise."""
+        c = self.case
+        return np.array([[0.0, 0.0], [c.length_mm, 0.0], [c.length_mm, c.height_mm],
+                         [float(self.step_x(c.height_mm)), c.height_mm], [self.x_tip, self.y_cut], [0.0, self.y_cut]])
+
+    @cached_property
+    def boundary_tol(self) -> float:
+        return 1e-6 * self.h_fine
+
+    def on_step_face(self, p: np.ndarray) -> np.ndarray:
+        return (p[:, 1] >= self.y_cut - self.boundary_tol) & (np.abs(p[:, 0] - self.step_x(p[:, 1])) < self.boundary_tol)
+
+    def on_top(self, p: np.ndarray) -> np.ndarray:
+        return np.abs(p[:, 1] - self.case.height_mm) < self.boundary_tol
+
+    def on_machined_surface(self, p: np.ndarray) -> np.ndarray:
+        return (np.abs(p[:, 1] - self.y_cut) < self.boundary_tol) & (p[:, 0] <= self.x_tip + self.boundary_tol)
+
+
+def build_workpiece(case: CuttingCase, h_fine: float | None = None) -> Workpiece:
+    """Workpiece with about case.nodes nodes (h_fine, the finest cell size in mm, found by bisection)."""
+    if h_fine is not None:
+        return _workpiece(case, h_fine)
+    lo, hi = case.depth_mm / 200.0, case.depth_mm  # fine spacing bounds
+    best = None
+    for _ in range(40):
+        mid = np.sqrt(lo * hi)
+        wp = _workpiece(case, mid)
+        n = len(wp.nodes)
+        if best is None or abs(n - case.nodes) < abs(len(best.nodes) - case.nodes):
+            best = wp
+        if abs(n - case.nodes) <= 0.01 * case.nodes:
+            break
+        if n > case.nodes:
+            lo = mid
+        else:
+            hi = mid
+    return best
+
+
+def _workpiece(case: CuttingCase, h: float) -> Workpiece:
+    a, L, H, x0 = case.depth_mm, case.length_mm, case.height_mm, case.tool_start_mm
+    yc = H - a
+    n_layer = max(2, int(round(a / h)))
+    hy = a / n_layer  # the chip layer holds a whole number of rows
+    h_max = max(16 * h, 0.05 * min(L, H))
+    xs = graded_lines(0.0, L, x0 - case.fine_behind_mm, x0 + case.fine_ahead_mm, h, case.grading, h_max)
+    xs = xs[(xs > 1e-12) & (xs < L - 1e-12)]
+    xs = np.unique(np.concatenate([[0.0, x0, L], xs]))
+    ys_low = graded_lines(0.0, yc, yc - case.fine_below_mm, yc, hy, case.grading, h_max)
+    ys_low = np.unique(np.concatenate([[0.0], ys_low[(ys_low > 1e-12) & (ys_low < yc - 1e-12)], [yc]]))
+    if np.diff(xs).min() < 0.2 * h or np.diff(ys_low).min() < 0.2 * hy:
+        raise SettingError("nodes", "the graded grid produced a sliver cell", "change the node count or the fine zone sizes")
+    lower = structured_cells(xs, ys_low)
+    # chip layer: columns from the step to L, sheared so that the column at x0 follows the step face
+    ys_up = np.linspace(yc, H, n_layer + 1)
+    xi = xs[xs >= x0 - 1e-12]
+    upper = structured_cells(xi, ys_up)
+    v = upper.vertices.copy()
+    slope = np.tan(np.deg2rad(case.rake_deg)) if case.step_face == "rake" else 0.0
+    shift = -(v[:, 1] - yc) * slope
+    v[:, 0] = v[:, 0] + shift * (L - v[:, 0]) / (L - x0)
+    upper = Cells(vertices=v, quads=upper.quads)
+    cells = merge_cells(lower, upper)
+    nodes = node_cloud(cells)
+    return Workpiece(case=case, cells=cells, nodes=nodes, h_fine=float(h))
+
+
+def node_cloud(cells: Cells) -> np.ndarray:
+    """Cell centres, boundary-edge midpoints and boundary corners (where the boundary turns)."""
+    mesh = subdivide(cells, 1)
+    edges = mesh.edges[mesh.boundary_edges]
+    a, b = mesh.vertices[edges[:, 0]], mesh.vertices[edges[:, 1]]
+    midpoints = 0.5 * (a + b)
+    # corners: boundary vertices whose two boundary edges are not collinear
+    ends = np.concatenate([edges[:, 0], edges[:, 1]])
+    dirs = np.concatenate([b - a, a - b])
+    dirs /= np.linalg.norm(dirs, axis=1)[:, None]
+    order = np.argsort(ends, kind="stable")
+    ends, dirs = ends[order], dirs[order]
+    first = np.flatnonzero(np.r_[True, ends[1:] != ends[:-1]])
+    pair_ok = (first + 1 < len(ends))
+    first = first[pair_ok]
+    same = ends[first] == ends[first + 1]
+    first = first[same]
+    cross = dirs[first, 0] * dirs[first + 1, 1] - dirs[first, 1] * dirs[first + 1, 0]
+    corners = mesh.vertices[ends[first[np.abs(cross) > 1e-6]]]
+    centres = cells.corners.mean(axis=1)
+    nodes, _ = unique_points(np.concatenate([centres, midpoints, corners]))
+    return nodes

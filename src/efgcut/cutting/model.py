@@ -1,0 +1,128 @@
+"""Set-up of one cutting case: everything that does not change during the simulation.
+
+The region (shape functions, gradients, quadrature), the intact stiffness with its supports, the
+contact collocation points with their interpolation rows, the cutting-plane points of the primary
+criterion, and the neighbourhood graph used to detect chip completion are built once here.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.sparse as sp
+
+from ..assembly import Dirichlet, Region, assemble_stiffness, build_region, dirichlet_terms, strain_operator, vector_operator
+from ..contact import ContactLaw
+from ..material import Degradation, OrthotropicMaterial, PointGraph, RotatedMaterial, Strengths
+from .config import CuttingCase
+from .geometry import Workpiece, build_workpiece
+from .tool import RigidTool
+
+SLAVE_KINDS = ("step face", "top surface", "machined surface")
+
+
+@dataclass(frozen=True)
+class CuttingModel:
+    case: CuttingCase
+    workpiece: Workpiece
+    tool: RigidTool
+    region: Region
+    material: RotatedMaterial
+    strengths: Strengths
+    degradation: Degradation
+    normal_strength: float
+    shear_strength: float
+    D_intact: np.ndarray
+    stiffness_intact: sp.csr_matrix
+    contact_law: ContactLaw
+    slave_points: np.ndarray
+    slave_kind: np.ndarray
+    slave_rows: sp.csr_matrix
+    plane_points: np.ndarray
+    plane_strain: sp.csr_matrix
+    plane_band: np.ndarray
+    top_points: np.ndarray
+    graph: PointGraph
+    ip_spacing: np.ndarray
+    timings: dict = field(default_factory=dict, compare=False)
+
+    @property
+    def n_slaves(self) -> int:
+        return len(self.slave_points)
+
+
+def build_model(case: CuttingCase) -> CuttingModel:
+    timings: dict[str, float] = {}
+    t0 = time.perf_counter()
+    wp = build_workpiece(case)
+    timings["geometry"] = time.perf_counter() - t0
+    region = build_region(wp.nodes, wp.cells, case.d_max, case.weight, case.support, case.integration, case.quadrature_order)
+    timings.update({f"region_{k}": v for k, v in region.timings.items()})
+    t = time.perf_counter()
+    base = OrthotropicMaterial(case.E1, case.E2, case.nu12, case.G12, name="UD-GFRP")
+    material = base.rotated(case.fibre_angle_deg)
+    D0 = material.stiffness()
+    yc, L, tol = wp.y_cut, case.length_mm, wp.boundary_tol
+    supports = [Dirichlet("bottom edge y = 0 (clamped)", lambda p, n: np.abs(p[:, 1]) < tol, 0.0, "xy")]
+    if case.supports == "clamped-bottom-rollers-sides":
+        supports += [
+            Dirichlet("left edge x = 0 below the cutting plane", lambda p, n: (np.abs(p[:, 0]) < tol) & (p[:, 1] <= yc + tol), 0.0, "x"),
+            Dirichlet("right edge x = L below the cutting plane", lambda p, n: (np.abs(p[:, 0] - L) < tol) & (p[:, 1] <= yc + tol), 0.0, "x"),
+        ]
+    K_bc, _ = dirichlet_terms(region, supports, base.stiffness_scale, D=D0, penalty_scale=case.bc_penalty)
+    K = (assemble_stiffness(region, D0) + K_bc).tocsr()
+    K.sort_indices()
+    timings["stiffness"] = time.perf_counter() - t
+
+    t = time.perf_counter()
+    nodes = wp.nodes
+    tool = RigidTool(case.rake_deg, case.clearance_deg, case.edge_radius_mm, (wp.x_tip, yc))
+    x_top = float(wp.step_x(case.height_mm))
+    kinds = np.full(len(nodes), -1)
+    kinds[wp.on_machined_surface(nodes) & (nodes[:, 0] >= wp.x_tip - case.fine_behind_mm)] = 2
+    kinds[wp.on_top(nodes) & (nodes[:, 0] <= x_top + case.max_advance_mm + 2 * case.depth_mm)] = 1
+    kinds[wp.on_step_face(nodes)] = 0
+    slave_idx = np.flatnonzero(kinds >= 0)
+    slave_points = nodes[slave_idx]
+    sf = region.shape_functions(slave_points, derivatives=False)
+    slave_rows = vector_operator(sf.sparse())
+    # A collocation point carries the traction of a surface patch of about the local spacing h:
+    # f = (c E / h) g h, so alpha_n = c E1 (N/mm per mm of penetration, per unit thickness).
+    alpha_n = case.contact_penalty * base.E1
+    law = ContactLaw(alpha_n=alpha_n, alpha_t=alpha_n * case.tangential_penalty_ratio, mu=case.friction)
+
+    # cutting-plane points of the primary criterion: midpoints of the finest columns ahead of the tip
+    h = case.plane_spacing
+    n_plane = int(np.floor((case.fine_ahead_mm - 1e-9) / h))
+    plane_points = np.column_stack([wp.x_tip + (np.arange(n_plane) + 0.5) * h, np.full(n_plane, yc)])
+    psf = region.shape_functions(plane_points, derivatives=True)
+    plane_strain = strain_operator(psf.sparse("dphi_dx"), psf.sparse("dphi_dy"))
+    ip = region.points
+    n_layer = max(2, int(round(case.depth_mm / wp.h_fine)))
+    hy = case.depth_mm / n_layer
+    k = np.floor((ip[:, 0] - wp.x_tip) / h).astype(int)
+    in_band = (np.abs(ip[:, 1] - yc) < hy) & (k >= 0) & (k < n_plane)
+    plane_band = np.where(in_band, k, -1)
+    top_points = ip[:, 1] > case.height_mm - hy
+    extent = wp.cells.corners.max(axis=1) - wp.cells.corners.min(axis=1)
+    parent = _parent_cells(region, wp)
+    ip_spacing = extent[parent].max(axis=1) / case.quadrature_order
+    graph = PointGraph.build(ip, ip_spacing, region=ip[:, 1] >= yc - case.fine_below_mm)
+    timings["contact_failure_setup"] = time.perf_counter() - t
+    return CuttingModel(
+        case=case, workpiece=wp, tool=tool, region=region, material=material,
+        strengths=Strengths(case.XT, case.XC, case.YT, case.YC, case.S12),
+        degradation=Degradation(case.degradation_longitudinal, case.degradation_transverse, case.degradation_shear),
+        normal_strength=case.cutting_plane_strengths()[0], shear_strength=case.cutting_plane_strengths()[1],
+        D_intact=D0, stiffness_intact=K, contact_law=law, slave_points=slave_points,
+        slave_kind=kinds[slave_idx], slave_rows=slave_rows, plane_points=plane_points, plane_strain=plane_strain,
+        plane_band=plane_band, top_points=top_points, graph=graph, ip_spacing=ip_spacing, timings=timings,
+    )
+
+
+def _parent_cells(region: Region, wp: Workpiece) -> np.ndarray:
+    """Background cell of every integration point (Gauss points are generated cell by cell)."""
+    per_cell = region.n_points // wp.cells.n_cells
+    return np.repeat(np.arange(wp.cells.n_cells), per_cell)

@@ -1,0 +1,332 @@
+"""The incremental solution of a cut: tool advance, Newton-Raphson with contact, failure, cutbacks.
+
+Each increment advances the tool, solves equilibrium by full Newton-Raphson with the consistent
+contact tangent, then checks failure on the converged state. A failure changes the stiffness and
+the same advance is re-equilibrated, until no point fails anew. If any Newton solve in an increment
+fails, the increment is retried from the last converged state at half the advance (MODEL.md 6);
+after a success the advance grows again. A force is only ever recorded from a converged state.
+
+The elastic stiffness with its supports is factorised once per damage state; contact enters each
+Newton iteration as a low-rank update (solver.lowrank), so iterations cost back-substitutions.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field, replace
+from typing import Callable
+
+import numpy as np
+import scipy.sparse as sp
+
+from ..assembly import stiffness_from
+from ..contact import OPEN, SLIP, STICK, ContactResponse, contact_response
+from ..errors import EfgcutError
+from ..material import LONGITUDINAL, SEPARATION, SHEAR, TRANSVERSE, max_stress_modes, primary_index
+from ..solver import factorize
+from ..solver.lowrank import LowRankSolver
+from .model import CuttingModel
+
+FAILURE_FLAGS = {"longitudinal": LONGITUDINAL, "transverse": TRANSVERSE, "shear": SHEAR, "separation": SEPARATION}
+
+
+class ConvergenceError(EfgcutError):
+    """The solution could not be continued: names the advance, what failed and the setting to change."""
+
+
+class NewtonFailure(Exception):
+    """One Newton solve did not converge (caught by the stepper, which cuts the increment back)."""
+
+
+@dataclass(frozen=True)
+class State:
+    """A converged state (or the start): all that the next increment needs."""
+
+    advance: float
+    u: np.ndarray
+    modes: np.ndarray            # (n_ip,) failure-mode bit flags
+    plane_failed: np.ndarray     # (n_plane,) primary criterion met
+    onset: bool                  # chip formation has begun (secondary criterion active)
+    tangential: np.ndarray       # (n_slaves,) friction force history
+    slave_positions: np.ndarray  # (n_slaves, 2) current positions
+    forces: tuple[float, float] = (0.0, 0.0)
+    n_active: int = 0
+    n_stick: int = 0
+    n_slip: int = 0
+
+
+@dataclass
+class Counters:
+    increments: int = 0
+    newton_iterations: int = 0
+    cutbacks: int = 0
+    factorizations: int = 0
+    back_substitutions: int = 0
+    failure_loops: int = 0
+    times: dict = field(default_factory=lambda: {"factorization": 0.0, "solve": 0.0, "contact": 0.0,
+                                                 "failure": 0.0, "assembly": 0.0})
+
+
+@dataclass
+class SimulationResult:
+    model: CuttingModel
+    final: State
+    history: list[dict]
+    snapshots: list[State]
+    chip_complete: bool
+    cutting_force: float
+    thrust_force: float
+    peak_cutting_force: float
+    peak_thrust_force: float
+    advance_at_chip: float | None
+    counters: Counters
+    wall_time_s: float
+
+
+class _Equilibrium:
+    """Newton-Raphson at a fixed tool advance for a fixed damage state."""
+
+    def __init__(self, model: CuttingModel, stiffness: sp.csr_matrix, counters: Counters):
+        self.model = model
+        self.K = stiffness
+        self.counters = counters
+        t = time.perf_counter()
+        self.solver = LowRankSolver(factorize(stiffness, model.case.linear_solver, model.region.symmetric), model.slave_rows)
+        counters.factorizations += 1
+        counters.times["factorization"] += time.perf_counter() - t
+
+    def contact(self, u: np.ndarray, base: State, advance: float) -> tuple[np.ndarray, ContactResponse]:
+        m = self.model
+        x = m.slave_points + (m.slave_rows @ u).reshape(-1, 2)
+        q = m.tool.query(x, advance)
+        slip = x - base.slave_positions - np.array([advance - base.advance, 0.0])
+        return x, contact_response(q.gap, q.normal, q.dnormal, slip, base.tangential, m.contact_law)
+
+    def solve(self, base: State, u0: np.ndarray, advance: float) -> tuple[np.ndarray, np.ndarray, ContactResponse, int, float]:
+        m, case = self.model, self.model.case
+        u = u0.copy()
+        floor = 1e-9 * m.contact_law.alpha_n * m.workpiece.h_fine
+        first = None
+        x, resp, r, f_ext = self._residual(u, base, advance)
+        for it in range(case.max_newton_iterations + 1):
+            norm = float(np.linalg.norm(r))
+            scale = max(float(np.linalg.norm(f_ext)), floor)
+            if not np.isfinite(norm):
+                raise NewtonFailure(f"non-finite residual at iteration {it}")
+            first = norm if first is None else first
+            if it > 0 and norm <= case.newton_rtol * scale:
+                return u, x, resp, it, norm / scale
+            if it == case.max_newton_iterations:
+                raise NewtonFailure(f"no convergence in {it} iterations (relative residual {norm / scale:.2e})")
+            if it > 3 and norm > 1e6 * max(first, floor):
+                raise NewtonFailure(f"diverging at iteration {it} (residual grew {norm / first:.1e} x)")
+            t = time.perf_counter()
+            active = np.flatnonzero(resp.status != OPEN)
+            rows = np.column_stack([2 * active, 2 * active + 1]).ravel()
+            G = np.zeros((len(rows), len(rows)))
+            for j in range(2):
+                for k in range(2):
+                    G[j::2, k::2][np.diag_indices(len(active))] = resp.tangent[active, j, k]
+            du = self.solver.solve(-r, rows, G)
+            self.counters.times["solve"] += time.perf_counter() - t
+            self.counters.newton_iterations += 1
+            u, x, resp, r, f_ext = self._line_search(u, du, norm, base, advance)
+        raise NewtonFailure("unreachable")
+
+    def _residual(self, u, base, advance):
+        t = time.perf_counter()
+        x, resp = self.contact(u, base, advance)
+        f_ext = self.model.slave_rows.T @ resp.force.ravel()
+        r = self.K @ u - f_ext
+        self.counters.times["contact"] += time.perf_counter() - t
+        return x, resp, r, f_ext
+
+    def _line_search(self, u, du, norm, base, advance, max_halvings: int = 5):
+        """Backtrack along du while the residual does not fall: stick/slip switches can make a
+        full Newton step overshoot and cycle. Cheap: a residual costs one matvec and a contact query."""
+        best = None
+        s = 1.0
+        for _ in range(max_halvings + 1):
+            trial = u + s * du
+            out = self._residual(trial, base, advance)
+            n = float(np.linalg.norm(out[2]))
+            if best is None or n < best[0]:
+                best = (n, trial, out)
+            if n <= (1.0 - 1e-4 * s) * norm:
+                break
+            s *= 0.5
+        n, trial, (x, resp, r, f_ext) = best
+        return trial, x, resp, r, f_ext
+
+
+def _forces(resp: ContactResponse) -> tuple[float, float]:
+    """Cutting force (tool on workpiece along +x) and thrust force (along -y), N/mm."""
+    total = resp.force.sum(axis=0)
+    return float(total[0]), float(-total[1])
+
+
+def simulate(model: CuttingModel, progress: Callable[[State, dict], None] | None = None,
+             log: Callable[[str], None] | None = None, reference: bool = False) -> SimulationResult:
+    """Advance the tool until the first chip is complete (or max_advance_mm).
+
+    reference=True refactorises the full tangent at every Newton iteration (the plain full-Newton
+    path kept to check the fast one); the default uses the low-rank contact update.
+    """
+    t_start = time.perf_counter()
+    case, region = model.case, model.region
+    n_ip, n_sl = region.n_points, model.n_slaves
+    counters = Counters()
+    state = State(advance=0.0, u=np.zeros(region.n_dof), modes=np.zeros(n_ip, np.int64),
+                  plane_failed=np.zeros(len(model.plane_points), bool), onset=False,
+                  tangential=np.zeros(n_sl), slave_positions=model.slave_points.copy())
+    committed_K = model.stiffness_intact
+    committed_eq = _Equilibrium(model, committed_K, counters)
+    step = case.increment_mm
+    cutbacks_in_row = 0
+    history: list[dict] = []
+    snapshots = [state]
+    peak = [0.0, 0.0]
+    chip, at_chip, chip_forces = False, None, (0.0, 0.0)
+    emit = log or (lambda s: None)
+    emit("advance_mm, newton_iterations, rel_residual, active_contacts, stick, slip, failure_loops, "
+         "failed_longitudinal, failed_transverse, failed_shear, failed_plane, Fc_N_per_mm, Ft_N_per_mm")
+    while state.advance < case.max_advance_mm - 1e-12 and not chip:
+        target = min(state.advance + step, case.max_advance_mm)
+        try:
+            trial, eq, K, iters, res, loops, chip = _increment(model, state, committed_eq, committed_K, target, counters)
+        except NewtonFailure as why:
+            counters.cutbacks += 1
+            cutbacks_in_row += 1
+            emit(f"# cutback at advance {target:.6f} mm: {why}; increment {step:.3g} -> {step / 2:.3g} mm")
+            if cutbacks_in_row > case.max_cutbacks:
+                raise ConvergenceError(
+                    f"the solution did not converge at tool advance {target:.5f} mm after {case.max_cutbacks} cutbacks "
+                    f"(last: {why}). Fix: raise max_newton_iterations (now {case.max_newton_iterations}) or "
+                    f"max_cutbacks (now {case.max_cutbacks}), lower increment_mm (now {case.increment_mm}), or lower "
+                    f"contact_penalty (now {case.contact_penalty})") from None
+            step *= 0.5
+            continue
+        cutbacks_in_row = 0
+        counters.increments += 1
+        state, committed_eq, committed_K = trial, eq, K
+        fc, ft = state.forces
+        peak = [max(peak[0], fc), max(peak[1], ft)]
+        if chip:
+            at_chip, chip_forces = state.advance, state.forces
+        row = _history_row(state, iters, res, loops)
+        history.append(row)
+        emit(", ".join(f"{v:.6g}" if isinstance(v, float) else str(v) for v in row.values()))
+        if counters.increments % max(1, case.output_every) == 0 or chip:
+            snapshots.append(state)
+        if progress:
+            progress(state, row)
+        step = min(step * case.growth_factor, case.increment_mm)
+    if snapshots[-1] is not state:
+        snapshots.append(state)
+    counters.back_substitutions = counters.newton_iterations
+    final_forces = chip_forces if chip else state.forces
+    return SimulationResult(
+        model=model, final=state, history=history, snapshots=snapshots, chip_complete=chip,
+        cutting_force=final_forces[0], thrust_force=final_forces[1], peak_cutting_force=peak[0],
+        peak_thrust_force=peak[1], advance_at_chip=at_chip, counters=counters, wall_time_s=time.perf_counter() - t_start,
+    )
+
+
+def _increment(model: CuttingModel, base: State, eq: "_Equilibrium", K: sp.csr_matrix, target: float, counters: Counters):
+    """Equilibrium at `target`, then failure checks and re-equilibration until nothing new fails."""
+    case = model.case
+    u, x, resp, iters, res = eq.solve(base, base.u, target)
+    modes, plane_failed, onset = base.modes, base.plane_failed, base.onset
+    loops = 0
+    while True:
+        t = time.perf_counter()
+        new_modes, new_plane, new_onset = _check_failure(model, u, target, modes, plane_failed, onset)
+        chip = new_onset and _chip_complete(model, new_modes, target)
+        counters.times["failure"] += time.perf_counter() - t
+        changed = np.flatnonzero(new_modes != modes)
+        if chip or (changed.size == 0 and new_onset == onset):
+            break
+        loops += 1
+        counters.failure_loops += 1
+        if loops > case.max_failure_loops:
+            raise NewtonFailure(f"failure kept spreading after {case.max_failure_loops} re-equilibrations")
+        if changed.size:
+            t = time.perf_counter()
+            K = _update_stiffness(model, K, changed, modes[changed], new_modes[changed])
+            counters.times["assembly"] += time.perf_counter() - t
+            eq = _Equilibrium(model, K, counters)
+        modes, plane_failed, onset = new_modes, new_plane, new_onset
+        u, x, resp, it2, res = eq.solve(base, u, target)
+        iters += it2
+    forces = _forces(resp)
+    state = State(advance=target, u=u, modes=modes, plane_failed=plane_failed, onset=onset,
+                  tangential=np.where(resp.status != OPEN, resp.tangential, 0.0), slave_positions=x, forces=forces,
+                  n_active=int((resp.status != OPEN).sum()), n_stick=int((resp.status == STICK).sum()),
+                  n_slip=int((resp.status == SLIP).sum()))
+    # A chip completed on this converged state: the forces reported are the ones that broke it off.
+    if chip:
+        state = replace(state, modes=new_modes, plane_failed=new_plane)
+    return state, eq, K, iters, res, loops, chip
+
+
+def _update_stiffness(model: CuttingModel, K: sp.csr_matrix, points: np.ndarray, old_modes, new_modes) -> sp.csr_matrix:
+    """K plus the change of the elastic stiffness at the integration points whose damage changed."""
+    region, deg = model.region, model.degradation
+    D_old = model.material.stiffness(deg.factors(old_modes))
+    D_new = model.material.stiffness(deg.factors(new_modes))
+    rows = (3 * points[:, None] + np.arange(3)).ravel()
+    dK = stiffness_from(region.test_strain_operator[rows], region.strain_operator[rows], region.weights[points], D_new - D_old)
+    out = (K + dK).tocsr()
+    out.sort_indices()
+    return out
+
+
+def point_stresses(model: CuttingModel, u: np.ndarray, modes: np.ndarray) -> np.ndarray:
+    """(n_ip, 3) stresses in x-y axes with the current (degraded) stiffness."""
+    eps = (model.region.strain_operator @ u).reshape(-1, 3)
+    D = model.material.stiffness(model.degradation.factors(modes))
+    return np.einsum("nij,nj->ni", D, eps)
+
+
+def _check_failure(model: CuttingModel, u: np.ndarray, advance: float, modes, plane_failed, onset):
+    modes = modes.copy()
+    plane_failed = plane_failed.copy()
+    tip_x = model.workpiece.x_tip + advance
+    # primary criterion (eq. 21) at the cutting-plane points ahead of the tip, intact stiffness
+    sigma = (model.D_intact @ (model.plane_strain @ u).reshape(-1, 3).T).T
+    fp = primary_index(sigma, model.normal_strength, model.shear_strength)
+    ahead = model.plane_points[:, 0] > tip_x - 1e-12
+    newly = ahead & ~plane_failed & (fp >= 1.0)
+    if newly.any():
+        plane_failed |= newly
+        band = model.plane_band
+        modes[(band >= 0) & newly[np.maximum(band, 0)]] |= SEPARATION
+    if not onset:
+        onset = bool(np.any(plane_failed[1:] & plane_failed[:-1]))
+    if onset:
+        # secondary criterion (eq. 22) in material axes at every integration point
+        s_mat = model.material.to_material_axes(point_stresses(model, u, modes))
+        modes |= max_stress_modes(s_mat, model.strengths)
+    return modes, plane_failed, onset
+
+
+def _chip_complete(model: CuttingModel, modes: np.ndarray, advance: float) -> bool:
+    """Longitudinal or shear failure (with the separated cutting plane) links the cutting zone to y = H."""
+    failed = (modes & (LONGITUDINAL | SHEAR | SEPARATION)) > 0
+    if not failed[model.top_points].any():
+        return False
+    tip = np.array([model.workpiece.x_tip + advance, model.workpiece.y_cut])
+    near_tip = np.linalg.norm(model.region.points - tip, axis=1) < 3.0 * model.workpiece.h_fine
+    sources = near_tip | ((modes & SEPARATION) > 0)
+    return model.graph.connects(failed, sources, model.top_points)
+
+
+def _history_row(state: State, iters: int, res: float, loops: int) -> dict:
+    m = state.modes
+    return {
+        "advance_mm": state.advance, "newton_iterations": iters, "rel_residual": res,
+        "active_contacts": state.n_active, "stick": state.n_stick, "slip": state.n_slip, "failure_loops": loops,
+        "failed_longitudinal": int(((m & LONGITUDINAL) > 0).sum()), "failed_transverse": int(((m & TRANSVERSE) > 0).sum()),
+        "failed_shear": int(((m & SHEAR) > 0).sum()), "failed_plane": int(state.plane_failed.sum()),
+        "Fc_N_per_mm": state.forces[0], "Ft_N_per_mm": state.forces[1],
+    }

@@ -1,0 +1,104 @@
+"""The rigid tool: a wedge from rake and clearance angles with an optional edge radius.
+
+From the tip the rake face runs in direction (-sin gamma, cos gamma) and the clearance face in
+(-cos alpha, sin alpha) (MODEL.md 1). The tool is the wedge between them; with an edge radius rho
+it is the wedge shrunk by rho and then grown by rho (a Minkowski sum with a disc), which rounds
+the tip with an arc tangent to both faces and leaves the faces where they were. Its signed
+distance is exact: negative inside the tool.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class ToolQuery:
+    """Signed distance (mm, < 0 inside), outward unit normal (n, 2), and the normal's derivative
+    d n / d x (n, 2, 2), non-zero on the rounded edge only."""
+
+    gap: np.ndarray
+    normal: np.ndarray
+    dnormal: np.ndarray
+    on_edge: np.ndarray
+
+
+@dataclass(frozen=True)
+class RigidTool:
+    rake_deg: float
+    clearance_deg: float
+    edge_radius: float
+    tip: tuple[float, float]
+
+    @property
+    def rake_dir(self) -> np.ndarray:
+        g = np.deg2rad(self.rake_deg)
+        return np.array([-np.sin(g), np.cos(g)])
+
+    @property
+    def clearance_dir(self) -> np.ndarray:
+        a = np.deg2rad(self.clearance_deg)
+        return np.array([-np.cos(a), np.sin(a)])
+
+    @property
+    def rake_normal(self) -> np.ndarray:
+        g = np.deg2rad(self.rake_deg)
+        return np.array([np.cos(g), np.sin(g)])
+
+    @property
+    def clearance_normal(self) -> np.ndarray:
+        a = np.deg2rad(self.clearance_deg)
+        return np.array([-np.sin(a), -np.cos(a)])
+
+    def apex(self, advance: float) -> np.ndarray:
+        """Apex of the inner (shrunk) wedge at a tool advance (mm)."""
+        tip = np.array(self.tip) + [advance, 0.0]
+        if self.edge_radius <= 0:
+            return tip
+        bis = self.rake_dir + self.clearance_dir
+        bis /= np.linalg.norm(bis)
+        half = 0.5 * np.arccos(np.clip(self.rake_dir @ self.clearance_dir, -1, 1))
+        return tip + bis * self.edge_radius / np.sin(half)
+
+    def query(self, points: np.ndarray, advance: float) -> ToolQuery:
+        """Signed distance to the tool and its gradient at (n, 2) points, tool advanced by `advance`."""
+        q = np.asarray(points, float) - self.apex(advance)
+        normals = np.stack([self.rake_normal, self.clearance_normal])  # (2 faces, 2)
+        dirs = np.stack([self.rake_dir, self.clearance_dir])
+        d_face = q @ normals.T  # (n, 2) signed distances to the two face lines
+        along = q @ dirs.T
+        inside = np.all(d_face <= 0, axis=1)
+        r_apex = np.linalg.norm(q, axis=1)
+        # Outside: distance to the nearer ray; a ray's nearest point is the apex when `along` <= 0.
+        dist_ray = np.where(along > 0, np.abs(d_face), r_apex[:, None])
+        nearest = np.argmin(dist_ray, axis=1)
+        rows = np.arange(len(q))
+        out_dist = dist_ray[rows, nearest]
+        at_apex = along[rows, nearest] <= 0
+        face_in = np.argmax(d_face, axis=1)
+        gap = np.where(inside, d_face[rows, face_in], out_dist)
+        face = np.where(inside, face_in, nearest)
+        normal = normals[face].copy()
+        curved = ~inside & at_apex & (r_apex > 0)
+        normal[curved] = q[curved] / r_apex[curved, None]
+        dnormal = np.zeros((len(q), 2, 2))
+        if np.any(curved):
+            nc = normal[curved]
+            dnormal[curved] = (np.eye(2)[None] - nc[:, :, None] * nc[:, None, :]) / r_apex[curved, None, None]
+        return ToolQuery(gap=gap - self.edge_radius, normal=normal, dnormal=dnormal, on_edge=curved & (self.edge_radius > 0))
+
+    def outline(self, advance: float, length: float = 1.0, n_arc: int = 24) -> np.ndarray:
+        """Tool outline (m, 2), from the end of the rake face round the tip to the clearance face."""
+        tip = np.array(self.tip) + [advance, 0.0]
+        if self.edge_radius <= 0:
+            return np.array([tip + length * self.rake_dir, tip, tip + length * self.clearance_dir])
+        c = self.apex(advance)
+        a0 = np.arctan2(*self.rake_normal[::-1])
+        a1 = np.arctan2(*self.clearance_normal[::-1])
+        if a1 < a0:
+            a1 += 2 * np.pi
+        angles = np.linspace(a0, a1, n_arc)
+        arc = c + self.edge_radius * np.column_stack([np.cos(angles), np.sin(angles)])
+        return np.vstack([arc[0] + length * self.rake_dir, arc, arc[-1] + length * self.clearance_dir])

@@ -1,0 +1,74 @@
+"""Figures of one run: forces against tool advance, and the damaged workpiece near the tool."""
+
+from __future__ import annotations
+
+import io
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from ..assembly.region import vector_operator  # noqa: E402
+from .atomic import write_bytes_atomic  # noqa: E402
+from .vtk import mode_code  # noqa: E402
+
+MODE_LABELS = ["intact", "transverse", "in-plane shear", "longitudinal", "cutting-plane separation"]
+MODE_COLOURS = ["#d9d9d9", "#fdae61", "#d7191c", "#2c7bb6", "#000000"]
+
+
+def _save(fig, path: Path) -> None:
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=130, bbox_inches="tight")
+    plt.close(fig)
+    write_bytes_atomic(path, buf.getvalue())
+
+
+def forces_figure(result, path: Path) -> None:
+    adv = [0.0] + [r["advance_mm"] for r in result.history]
+    fc = [0.0] + [r["Fc_N_per_mm"] for r in result.history]
+    ft = [0.0] + [r["Ft_N_per_mm"] for r in result.history]
+    c = result.model.case
+    fig, ax = plt.subplots(figsize=(6.4, 4.0))
+    ax.plot(adv, fc, "-o", ms=2.5, label="cutting force $F_c$")
+    ax.plot(adv, ft, "-s", ms=2.5, label="thrust force $F_t$")
+    if result.chip_complete:
+        ax.axvline(result.advance_at_chip, color="0.5", ls="--", lw=1, label="chip complete")
+    ax.set_xlabel("tool advance (mm)")
+    ax.set_ylabel("force per unit width (N/mm)")
+    ax.set_title(f"rake {c.rake_deg:g}°, fibres {c.fibre_angle_deg:g}°, depth {c.depth_mm:g} mm")
+    ax.grid(alpha=0.3)
+    ax.legend()
+    _save(fig, path)
+
+
+def damage_figure(result, path: Path, magnify: float = 1.0) -> None:
+    m, state = result.model, result.final
+    region = m.region
+    tip = np.array([m.workpiece.x_tip + state.advance, m.workpiece.y_cut])
+    a = m.case.depth_mm
+    box = (tip[0] - 3 * a, tip[0] + 6 * a, tip[1] - 2 * a, m.case.height_mm + a)
+    sel = ((region.points[:, 0] > box[0]) & (region.points[:, 0] < box[1]) & (region.points[:, 1] > box[2]))
+    u = (vector_operator(region.phi[sel]) @ state.u).reshape(-1, 2)
+    p = region.points[sel] + magnify * u
+    code = mode_code(state.modes[sel])
+    fig, ax = plt.subplots(figsize=(7.0, 4.6))
+    size = max(1.0, 4000.0 / max(1, sel.sum()))
+    for k, (label, colour) in enumerate(zip(MODE_LABELS, MODE_COLOURS)):
+        hit = code == k
+        if hit.any():
+            ax.scatter(p[hit, 0], p[hit, 1], s=size, c=colour, label=f"{label} ({int(hit.sum())})", linewidths=0)
+    outline = m.tool.outline(state.advance, length=2.5 * a)
+    ax.fill(np.r_[outline[:, 0], outline[0, 0]], np.r_[outline[:, 1], outline[0, 1]], color="#7f7f7f", alpha=0.5)
+    ax.plot(outline[:, 0], outline[:, 1], "k-", lw=1.5, label="tool")
+    ax.set_xlim(box[0], box[1])
+    ax.set_ylim(box[2], box[3])
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (mm)")
+    ax.set_ylabel("y (mm)")
+    status = "chip complete" if result.chip_complete else "no chip yet"
+    ax.set_title(f"failure modes at advance {state.advance * 1000:.1f} µm ({status}), displacements x{magnify:g}")
+    ax.legend(loc="lower right", fontsize=7, markerscale=3)
+    _save(fig, path)

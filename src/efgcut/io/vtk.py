@@ -1,0 +1,94 @@
+"""ParaView output: a .pvd collection of .vtu files per snapshot (workpiece nodes, integration
+points with their damage, and the tool outline), written with meshio as point data on vertex cells."""
+
+from __future__ import annotations
+
+import io
+from pathlib import Path
+from xml.sax.saxutils import quoteattr
+
+import meshio
+import numpy as np
+
+from ..assembly.region import vector_operator
+from ..material import LONGITUDINAL, SEPARATION, SHEAR, TRANSVERSE
+from .atomic import write_bytes_atomic, write_text_atomic
+
+
+def _points3(p: np.ndarray) -> np.ndarray:
+    return np.column_stack([p, np.zeros(len(p))])
+
+
+def _vtu_bytes(mesh: meshio.Mesh) -> bytes:
+    # meshio writes to a path; go through a temporary in-memory file name
+    import tempfile
+
+    with tempfile.NamedTemporaryFile(suffix=".vtu") as tmp:
+        meshio.write(tmp.name, mesh, file_format="vtu", binary=True)
+        return Path(tmp.name).read_bytes()
+
+
+def mode_code(modes: np.ndarray) -> np.ndarray:
+    """A single code per point for colouring: 0 intact, 1 transverse, 2 shear, 3 longitudinal, 4 separated."""
+    code = np.zeros(len(modes), int)
+    code[(modes & TRANSVERSE) > 0] = 1
+    code[(modes & SHEAR) > 0] = 2
+    code[(modes & LONGITUDINAL) > 0] = 3
+    code[(modes & SEPARATION) > 0] = 4
+    return code
+
+
+class VtkWriter:
+    """Writes snapshots of a simulation into folder/vtk and the collection folder/results.pvd."""
+
+    def __init__(self, folder: Path, model):
+        self.folder = Path(folder)
+        self.model = model
+        region = model.region
+        sf = region.shape_functions(region.nodes, derivatives=True)
+        from ..assembly.region import strain_operator
+
+        self._node_disp = vector_operator(sf.sparse("phi"))
+        self._node_strain = strain_operator(sf.sparse("dphi_dx"), sf.sparse("dphi_dy"))
+        self._ip_disp = vector_operator(region.phi)
+        from scipy.spatial import cKDTree
+
+        self._node_ip = cKDTree(region.points).query(region.nodes)[1]
+        self.entries: list[tuple[float, int, str]] = []
+
+    def write(self, index: int, state) -> None:
+        from ..cutting.simulation import point_stresses
+
+        m = self.model
+        region = m.region
+        vtk = self.folder / "vtk"
+        modes = state.modes
+        D = m.material.stiffness(m.degradation.factors(modes))
+        u_nodes = (self._node_disp @ state.u).reshape(-1, 2)
+        eps_nodes = (self._node_strain @ state.u).reshape(-1, 3)
+        sig_nodes = np.einsum("nij,nj->ni", D[self._node_ip], eps_nodes)
+        vertex = [("vertex", np.arange(region.n_nodes)[:, None])]
+        work = meshio.Mesh(_points3(region.nodes), vertex, point_data={
+            "displacement": _points3(u_nodes), "stress_xx": sig_nodes[:, 0], "stress_yy": sig_nodes[:, 1],
+            "stress_xy": sig_nodes[:, 2], "damage_mode": mode_code(modes[self._node_ip]).astype(float)})
+        sig_ip = point_stresses(m, state.u, modes)
+        s_mat = m.material.to_material_axes(sig_ip)
+        ips = meshio.Mesh(_points3(region.points), [("vertex", np.arange(region.n_points)[:, None])], point_data={
+            "displacement": _points3((self._ip_disp @ state.u).reshape(-1, 2)),
+            "stress_xx": sig_ip[:, 0], "stress_yy": sig_ip[:, 1], "stress_xy": sig_ip[:, 2],
+            "stress_11": s_mat[:, 0], "stress_22": s_mat[:, 1], "stress_12": s_mat[:, 2],
+            "damage_mode": mode_code(modes).astype(float), "failure_flags": modes.astype(float)})
+        outline = m.tool.outline(state.advance, length=4 * m.case.depth_mm)
+        tool = meshio.Mesh(_points3(outline), [("line", np.column_stack([np.arange(len(outline) - 1), np.arange(1, len(outline))]))])
+        for part, (name, mesh) in enumerate((("workpiece", work), ("points", ips), ("tool", tool))):
+            rel = f"vtk/{name}_{index:04d}.vtu"
+            write_bytes_atomic(self.folder / rel, _vtu_bytes(mesh))
+            self.entries.append((state.advance, part, rel))
+        self.write_collection()
+
+    def write_collection(self) -> None:
+        lines = ['<?xml version="1.0"?>', '<VTKFile type="Collection" version="0.1">', "  <Collection>"]
+        for t, part, rel in self.entries:
+            lines.append(f"    <DataSet timestep=\"{t:.9g}\" part=\"{part}\" file={quoteattr(rel)}/>")
+        lines += ["  </Collection>", "</VTKFile>", ""]
+        write_text_atomic(self.folder / "results.pvd", "\n".join(lines))

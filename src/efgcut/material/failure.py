@@ -1,0 +1,89 @@
+"""Failure criteria, stiffness degradation and chip-completion detection (MODEL.md 5).
+
+Failure modes are bit flags per integration point; the stiffness factors of a point are the
+smallest factor of each property over its failed modes (seed Table 2), so degradation never
+stiffens.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
+
+from .orthotropic import Strengths
+
+LONGITUDINAL, TRANSVERSE, SHEAR, SEPARATION = 1, 2, 4, 8
+MODE_NAMES = {LONGITUDINAL: "longitudinal", TRANSVERSE: "transverse", SHEAR: "in-plane shear",
+              SEPARATION: "cutting-plane separation"}
+
+
+def primary_index(sigma_xy: np.ndarray, normal_strength: float, shear_strength: float) -> np.ndarray:
+    """Seed eq. (21): F_p = sqrt((sigma_yy / F_n)^2 + (tau_xy / F_s)^2) on the cutting plane."""
+    return np.sqrt((sigma_xy[..., 1] / normal_strength) ** 2 + (sigma_xy[..., 2] / shear_strength) ** 2)
+
+
+def max_stress_modes(sigma_material: np.ndarray, s: Strengths) -> np.ndarray:
+    """Seed eq. (22) in material axes: the modes (bit flags) each point violates, (n,) int."""
+    s11, s22, t12 = sigma_material[..., 0], sigma_material[..., 1], sigma_material[..., 2]
+    modes = np.where((s11 > s.XT) | (s11 < -s.XC), LONGITUDINAL, 0)
+    modes |= np.where((s22 > s.YT) | (s22 < -s.YC), TRANSVERSE, 0)
+    modes |= np.where(np.abs(t12) > s.S12, SHEAR, 0)
+    return modes
+
+
+@dataclass(frozen=True)
+class Degradation:
+    """Factors on (E1, E2, G12) per failure mode (seed Table 2). Separation on the cutting plane
+    degrades as longitudinal failure (the chip is cut off the workpiece there)."""
+
+    longitudinal: tuple[float, float, float] = (0.01, 0.01, 0.01)
+    transverse: tuple[float, float, float] = (1.0, 0.01, 0.2)
+    shear: tuple[float, float, float] = (1.0, 0.01, 0.01)
+
+    def factors(self, modes: np.ndarray) -> np.ndarray:
+        """(n, 3) stiffness factors for (n,) mode flags."""
+        modes = np.asarray(modes)
+        f = np.ones(modes.shape + (3,))
+        for flag, fac in ((LONGITUDINAL, self.longitudinal), (SEPARATION, self.longitudinal),
+                          (TRANSVERSE, self.transverse), (SHEAR, self.shear)):
+            hit = (modes & flag) > 0
+            f[hit] = np.minimum(f[hit], fac)
+        return f
+
+
+@dataclass(frozen=True)
+class PointGraph:
+    """Neighbourhood graph of integration points, for connectivity of failed regions."""
+
+    adjacency: sp.csr_matrix
+
+    @classmethod
+    def build(cls, points: np.ndarray, spacing: np.ndarray, reach: float = 1.6,
+              region: np.ndarray | None = None) -> "PointGraph":
+        """Join points closer than reach * (mean of their local spacings); only points in `region`
+        (a mask; all by default) get edges, which keeps the search to the zone that can fail."""
+        sel = np.arange(len(points)) if region is None else np.flatnonzero(region)
+        tree = cKDTree(points[sel])
+        pairs = tree.query_pairs(r=reach * float(spacing[sel].max()), output_type="ndarray")
+        if len(pairs):
+            pairs = sel[pairs]
+            d = np.linalg.norm(points[pairs[:, 0]] - points[pairs[:, 1]], axis=1)
+            keep = d <= reach * 0.5 * (spacing[pairs[:, 0]] + spacing[pairs[:, 1]])
+            pairs = pairs[keep]
+        n = len(points)
+        a = sp.coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n)).tocsr() if len(pairs) else sp.csr_matrix((n, n))
+        return cls(adjacency=(a + a.T).tocsr())
+
+    def connects(self, failed: np.ndarray, sources: np.ndarray, targets: np.ndarray) -> bool:
+        """Whether failed points link any source point to any target point (all boolean masks)."""
+        idx = np.flatnonzero(failed)
+        if idx.size == 0:
+            return False
+        sub = self.adjacency[idx][:, idx]
+        _, labels = connected_components(sub, directed=False)
+        src = set(labels[sources[idx]].tolist())
+        return any(lab in src for lab in labels[targets[idx]].tolist())
