@@ -86,10 +86,11 @@ class SimulationResult:
 class _Equilibrium:
     """Newton-Raphson at a fixed tool advance for a fixed damage state."""
 
-    def __init__(self, model: CuttingModel, stiffness: sp.csr_matrix, counters: Counters):
+    def __init__(self, model: CuttingModel, stiffness: sp.csr_matrix, counters: Counters, reference: bool = False):
         self.model = model
         self.K = stiffness
         self.counters = counters
+        self.reference = reference
         t = time.perf_counter()
         self.solver = LowRankSolver(factorize(stiffness, model.case.linear_solver, model.region.symmetric), model.slave_rows)
         counters.factorizations += 1
@@ -108,9 +109,11 @@ class _Equilibrium:
         floor = 1e-9 * m.contact_law.alpha_n * m.workpiece.h_fine
         first = None
         x, resp, r, f_ext = self._residual(u, base, advance)
+        self.residuals = []
         for it in range(case.max_newton_iterations + 1):
             norm = float(np.linalg.norm(r))
             scale = max(float(np.linalg.norm(f_ext)), floor)
+            self.residuals.append(norm)
             if not np.isfinite(norm):
                 raise NewtonFailure(f"non-finite residual at iteration {it}")
             first = norm if first is None else first
@@ -127,7 +130,16 @@ class _Equilibrium:
             for j in range(2):
                 for k in range(2):
                     G[j::2, k::2][np.diag_indices(len(active))] = resp.tangent[active, j, k]
-            du = self.solver.solve(-r, rows, G)
+            if self.reference:
+                # plain full Newton: assemble and factorise the whole tangent
+                N = m.slave_rows[rows]
+                Kt = (self.K + N.T @ sp.csr_matrix(G) @ N).tocsr()
+                tf = time.perf_counter()
+                du = np.asarray(factorize(Kt, case.linear_solver, symmetric=False).solve(-r)).ravel()
+                self.counters.factorizations += 1
+                self.counters.times["factorization"] += time.perf_counter() - tf
+            else:
+                du = self.solver.solve(-r, rows, G)
             self.counters.times["solve"] += time.perf_counter() - t
             self.counters.newton_iterations += 1
             u, x, resp, r, f_ext = self._line_search(u, du, norm, base, advance)
@@ -180,7 +192,7 @@ def simulate(model: CuttingModel, progress: Callable[[State, dict], None] | None
                   plane_failed=np.zeros(len(model.plane_points), bool), onset=False,
                   tangential=np.zeros(n_sl), slave_positions=model.slave_points.copy())
     committed_K = model.stiffness_intact
-    committed_eq = _Equilibrium(model, committed_K, counters)
+    committed_eq = _Equilibrium(model, committed_K, counters, reference)
     step = case.increment_mm
     cutbacks_in_row = 0
     history: list[dict] = []
@@ -193,7 +205,7 @@ def simulate(model: CuttingModel, progress: Callable[[State, dict], None] | None
     while state.advance < case.max_advance_mm - 1e-12 and not chip:
         target = min(state.advance + step, case.max_advance_mm)
         try:
-            trial, eq, K, iters, res, loops, chip = _increment(model, state, committed_eq, committed_K, target, counters)
+            trial, eq, K, iters, res, loops, chip = _increment(model, state, committed_eq, committed_K, target, counters, reference)
         except NewtonFailure as why:
             counters.cutbacks += 1
             cutbacks_in_row += 1
@@ -232,7 +244,8 @@ def simulate(model: CuttingModel, progress: Callable[[State, dict], None] | None
     )
 
 
-def _increment(model: CuttingModel, base: State, eq: "_Equilibrium", K: sp.csr_matrix, target: float, counters: Counters):
+def _increment(model: CuttingModel, base: State, eq: "_Equilibrium", K: sp.csr_matrix, target: float, counters: Counters,
+               reference: bool = False):
     """Equilibrium at `target`, then failure checks and re-equilibration until nothing new fails."""
     case = model.case
     u, x, resp, iters, res = eq.solve(base, base.u, target)
@@ -254,7 +267,7 @@ def _increment(model: CuttingModel, base: State, eq: "_Equilibrium", K: sp.csr_m
             t = time.perf_counter()
             K = _update_stiffness(model, K, changed, modes[changed], new_modes[changed])
             counters.times["assembly"] += time.perf_counter() - t
-            eq = _Equilibrium(model, K, counters)
+            eq = _Equilibrium(model, K, counters, reference)
         modes, plane_failed, onset = new_modes, new_plane, new_onset
         u, x, resp, it2, res = eq.solve(base, u, target)
         iters += it2

@@ -1,0 +1,180 @@
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from efgcut.contact import OPEN
+from efgcut.cutting import simulation as sim
+from efgcut.cutting.config import make_case
+from efgcut.cutting.model import build_model
+from efgcut.material import LONGITUDINAL, SHEAR, TRANSVERSE
+
+COARSE = dict(nodes=1200, fibre_angle_deg=90.0)
+
+
+@pytest.fixture(scope="module")
+def coarse_model():
+    return build_model(make_case(**COARSE))
+
+
+def test_coarse_case_completes_a_chip(coarse_model):
+    r = sim.simulate(coarse_model)
+    assert r.chip_complete
+    assert r.cutting_force > 0 and r.thrust_force > 0
+    assert r.peak_cutting_force >= r.cutting_force
+    assert r.history and r.history[-1]["advance_mm"] == pytest.approx(r.advance_at_chip)
+    # shear or longitudinal failure reaches the free surface
+    m = r.final.modes
+    assert (((m & (SHEAR | LONGITUDINAL)) > 0) & coarse_model.top_points).any()
+
+
+def test_reference_full_newton_path_agrees(coarse_model):
+    """Refactorising the full tangent every iteration gives the same forces as the low-rank path."""
+    fast = sim.simulate(coarse_model)
+    ref = sim.simulate(coarse_model, reference=True)
+    assert ref.chip_complete == fast.chip_complete
+    assert ref.cutting_force == pytest.approx(fast.cutting_force, rel=5e-3)
+    assert ref.thrust_force == pytest.approx(fast.thrust_force, rel=5e-3, abs=1e-3)
+
+
+def test_full_tangent_matches_finite_differences_with_degradation_and_contact(coarse_model):
+    m = coarse_model
+    case = m.case
+    counters = sim.Counters()
+    state = sim.State(advance=0.0, u=np.zeros(m.region.n_dof), modes=np.zeros(m.region.n_points, np.int64),
+                      plane_failed=np.zeros(len(m.plane_points), bool), onset=False,
+                      tangential=np.zeros(m.n_slaves), slave_positions=m.slave_points.copy())
+    # degrade a patch of points near the tip in several modes
+    modes = state.modes.copy()
+    near = np.linalg.norm(m.region.points - [m.workpiece.x_tip + 0.05, m.workpiece.y_cut + 0.05], axis=1) < 0.08
+    modes[near] = TRANSVERSE
+    modes[near & (m.region.points[:, 0] > m.workpiece.x_tip + 0.05)] |= SHEAR
+    K = sim._update_stiffness(m, m.stiffness_intact, np.flatnonzero(near), state.modes[near], modes[near])
+    eq = sim._Equilibrium(m, K, counters)
+    u, x, resp, _, _ = eq.solve(state, state.u, 0.002)
+    assert (resp.status != OPEN).sum() >= 3
+
+    def residual(v):
+        return eq._residual(v, state, 0.002)[2]
+
+    act = np.flatnonzero(resp.status != OPEN)
+    rows = np.column_stack([2 * act, 2 * act + 1]).ravel()
+    G = np.zeros((len(rows), len(rows)))
+    for j in range(2):
+        for k in range(2):
+            G[j::2, k::2][np.diag_indices(len(act))] = resp.tangent[act, j, k]
+    N = m.slave_rows[rows]
+    rng = np.random.default_rng(0)
+    for _ in range(3):
+        d = rng.normal(size=u.size)
+        d /= np.linalg.norm(d)
+        h = 1e-9
+        fd = (residual(u + h * d) - residual(u - h * d)) / (2 * h)
+        an = K @ d + N.T @ (G @ (N @ d))
+        assert np.linalg.norm(fd - an) <= 1e-5 * np.linalg.norm(an)
+
+
+def test_forced_divergence_recovers_by_cutback(monkeypatch, coarse_model):
+    original = sim._Equilibrium.solve
+    calls = {"n": 0}
+
+    def flaky(self, base, u0, advance):
+        calls["n"] += 1
+        if calls["n"] in (3, 4):  # the third and fourth solves fail, as a diverging Newton would
+            raise sim.NewtonFailure("forced divergence")
+        return original(self, base, u0, advance)
+
+    monkeypatch.setattr(sim._Equilibrium, "solve", flaky)
+    r = sim.simulate(coarse_model)
+    assert r.counters.cutbacks == 2
+    assert r.chip_complete
+    steps = np.diff([0.0] + [h["advance_mm"] for h in r.history])
+    assert steps.min() == pytest.approx(coarse_model.case.increment_mm / 4)
+    assert steps.max() == pytest.approx(coarse_model.case.increment_mm)
+
+
+def test_max_cutbacks_zero_raises_clear_error(monkeypatch):
+    model = build_model(make_case(**COARSE, max_cutbacks=0))
+
+    def always_fails(self, base, u0, advance):
+        raise sim.NewtonFailure("forced divergence")
+
+    monkeypatch.setattr(sim._Equilibrium, "solve", always_fails)
+    with pytest.raises(sim.ConvergenceError) as info:
+        sim.simulate(model)
+    msg = str(info.value)
+    assert "tool advance 0.00050 mm" in msg and "max_cutbacks" in msg and "forced divergence" in msg
+
+
+def test_edge_radius_is_accepted():
+    r = sim.simulate(build_model(make_case(**COARSE, edge_radius_mm=0.02, max_advance_mm=0.003)))
+    assert r.counters.increments >= 1 and r.final.forces[0] > 0
+
+
+def run_cli(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "efgcut.cli", *args], capture_output=True, text=True, cwd=cwd)
+
+
+def test_cli_run_writes_every_result_file(tmp_path):
+    out = tmp_path / "run"
+    res = run_cli("run", "--nodes", "1200", "--fibre-angle", "90", "--out", str(out), "--quiet")
+    assert res.returncode == 0, res.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    for key in ("efgcut_version", "inputs", "cutting_force", "thrust_force", "peak_cutting_force", "peak_thrust_force",
+                "tool_advance_at_chip", "chip_complete", "n_nodes", "n_increments", "n_newton_iterations",
+                "n_cutbacks", "wall_time_s"):
+        assert key in summary
+    assert summary["inputs"]["fibre_angle_deg"] == 90.0 and summary["chip_complete"] is True
+    for name in ("history.csv", "results.pvd", "forces.png", "damage.png", "run.log"):
+        assert (out / name).stat().st_size > 0
+    assert list((out / "vtk").glob("workpiece_*.vtu"))
+    import meshio
+
+    mesh = meshio.read(sorted((out / "vtk").glob("points_*.vtu"))[-1])
+    assert "damage_mode" in mesh.point_data and mesh.point_data["damage_mode"].max() > 0
+    assert "Fc" in res.stdout or "cutting force" in res.stdout
+    # the same folder is refused: nothing is overwritten
+    again = run_cli("run", "--nodes", "1200", "--out", str(out), "--quiet")
+    assert again.returncode == 2 and "Traceback" not in again.stderr
+
+
+@pytest.mark.parametrize("args, words", [
+    (["--depth", "-0.1"], ["depth", "> 0"]),
+    (["--depth", "6"], ["depth", "height"]),
+    (["--rake", "50"], ["rake", "-30 .. 45"]),
+    (["--clearance", "0"], ["clearance"]),
+    (["--fibre-angle", "95"], ["fibre-angle", "0 .. 90"]),
+    (["--edge-radius", "0.5"], ["edge-radius", "depth"]),
+    (["--weight", "gauss"], ["weight"]),
+])
+def test_bad_input_is_refused_with_a_named_setting(tmp_path, args, words):
+    out = tmp_path / "bad"
+    res = run_cli("run", *args, "--out", str(out), "--quiet")
+    assert res.returncode == 2, res.stdout + res.stderr
+    assert "Traceback" not in res.stderr
+    for w in words:
+        assert w in res.stderr
+    assert not (out / "summary.json").exists()
+
+
+def test_config_file_errors(tmp_path):
+    bad_key = tmp_path / "a.toml"
+    bad_key.write_text("rake_deg = 5\nfibre_angel_deg = 30\n")
+    res = run_cli("run", "--config", str(bad_key), "--out", str(tmp_path / "o1"), "--quiet")
+    assert res.returncode == 2 and "fibre_angel_deg" in res.stderr and "fibre_angle_deg" in res.stderr
+    broken = tmp_path / "b.toml"
+    broken.write_text("rake_deg = 5\nnodes = = 3\n")
+    res = run_cli("run", "--config", str(broken), "--out", str(tmp_path / "o2"), "--quiet")
+    assert res.returncode == 2 and "line 2" in res.stderr and "Traceback" not in res.stderr
+
+
+def test_config_file_sets_values(tmp_path):
+    cfg = tmp_path / "c.toml"
+    cfg.write_text("[case]\nfibre_angle_deg = 90\nnodes = 1200\nmax_advance_mm = 0.002\n")
+    out = tmp_path / "o"
+    res = run_cli("run", "--config", str(cfg), "--rake", "10", "--out", str(out), "--quiet", "--no-vtk")
+    assert res.returncode == 0, res.stderr
+    inputs = json.loads((out / "summary.json").read_text())["inputs"]
+    assert inputs["fibre_angle_deg"] == 90 and inputs["nodes"] == 1200 and inputs["rake_deg"] == 10
