@@ -10,6 +10,7 @@ from efgcut.cutting import simulation as sim
 from efgcut.cutting.config import make_case
 from efgcut.cutting.model import build_model
 from efgcut.material import LONGITUDINAL, SHEAR, TRANSVERSE
+from efgcut.solver import PatternSolver
 
 COARSE = dict(nodes=1200, fibre_angle_deg=90.0)
 
@@ -52,7 +53,7 @@ def test_full_tangent_matches_finite_differences_with_degradation_and_contact(co
     modes[near] = TRANSVERSE
     modes[near & (m.region.points[:, 0] > m.workpiece.x_tip + 0.05)] |= SHEAR
     K = sim._update_stiffness(m, m.stiffness_intact, np.flatnonzero(near), state.modes[near], modes[near])
-    eq = sim._Equilibrium(m, K, counters)
+    eq = sim._Equilibrium(m, K, counters, patterns=PatternSolver(m.pattern))
     u, x, resp, _, _ = eq.solve(state, state.u, 0.002)
     assert (resp.status != OPEN).sum() >= 3
 

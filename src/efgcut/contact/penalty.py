@@ -35,6 +35,18 @@ class ContactResponse:
     status: np.ndarray       # OPEN, STICK or SLIP
     tangential: np.ndarray   # (n,) f_T, to be stored as history once the state converges
     normal_force: np.ndarray  # (n,) f_N >= 0
+    normal: np.ndarray        # (n, 2) outward tool normal used
+
+    def base_tangent(self, law: "ContactLaw") -> np.ndarray:
+        """The symmetric positive semi-definite part of G that a factorisation can absorb:
+        alpha_n n n^T for every contact, plus alpha_t t t^T where it sticks. What remains of G
+        (slip's unsymmetric coupling, the edge's curvature) is a low-rank correction."""
+        n = self.normal
+        t = n @ _R.T
+        G = law.alpha_n * n[:, :, None] * n[:, None, :]
+        G += np.where((self.status == STICK)[:, None, None], law.alpha_t * t[:, :, None] * t[:, None, :], 0.0)
+        G[self.status == OPEN] = 0.0
+        return G
 
 
 def contact_response(gap: np.ndarray, normal: np.ndarray, dnormal: np.ndarray, slip: np.ndarray,
@@ -62,4 +74,4 @@ def contact_response(gap: np.ndarray, normal: np.ndarray, dnormal: np.ndarray, s
     status = np.full(n_pts, OPEN)
     status[active] = STICK
     status[slipping] = SLIP
-    return ContactResponse(force=force, tangent=-J, status=status, tangential=ft, normal_force=fn)
+    return ContactResponse(force=force, tangent=-J, status=status, tangential=ft, normal_force=fn, normal=normal)

@@ -15,6 +15,7 @@ import scipy.sparse as sp
 
 from ..assembly import Dirichlet, Region, assemble_stiffness, build_region, dirichlet_terms, strain_operator, vector_operator
 from ..contact import ContactLaw
+from ..solver import FixedPattern
 from ..material import Degradation, OrthotropicMaterial, PointGraph, RotatedMaterial, Strengths
 from .config import CuttingCase
 from .geometry import Workpiece, build_workpiece
@@ -40,6 +41,7 @@ class CuttingModel:
     slave_points: np.ndarray
     slave_kind: np.ndarray
     slave_rows: sp.csr_matrix
+    pattern: FixedPattern
     plane_points: np.ndarray
     plane_strain: sp.csr_matrix
     plane_band: np.ndarray
@@ -88,6 +90,11 @@ def build_model(case: CuttingCase) -> CuttingModel:
     slave_points = nodes[slave_idx]
     sf = region.shape_functions(slave_points, derivatives=False)
     slave_rows = vector_operator(sf.sparse())
+    # One sparsity pattern for every tangent of the run: the stiffness plus every coupling that a
+    # contact point can add (the nodes of its support), so factorisations share one analysis.
+    absN = abs(slave_rows)
+    pattern = FixedPattern(abs(K) + absN.T @ absN)
+    K = pattern.matrix(pattern.data_of(K))
     # A collocation point carries the traction of a surface patch of about the local spacing h:
     # f = (c E / h) g h, so alpha_n = c E1 (N/mm per mm of penetration, per unit thickness).
     alpha_n = case.contact_penalty * base.E1
@@ -109,14 +116,17 @@ def build_model(case: CuttingCase) -> CuttingModel:
     extent = wp.cells.corners.max(axis=1) - wp.cells.corners.min(axis=1)
     parent = _parent_cells(region, wp)
     ip_spacing = extent[parent].max(axis=1) / case.quadrature_order
-    graph = PointGraph.build(ip, ip_spacing, region=ip[:, 1] >= yc - case.fine_below_mm)
+    # the chip forms in the finest zone: the connectivity graph covers it (and only it)
+    chip_zone = ((ip[:, 1] >= yc - case.fine_below_mm) & (ip[:, 0] >= wp.x_tip - case.fine_behind_mm)
+                 & (ip[:, 0] <= wp.x_tip + case.fine_ahead_mm))
+    graph = PointGraph.build(ip, ip_spacing, region=chip_zone)
     timings["contact_failure_setup"] = time.perf_counter() - t
     return CuttingModel(
         case=case, workpiece=wp, tool=tool, region=region, material=material,
         strengths=Strengths(case.XT, case.XC, case.YT, case.YC, case.S12),
         degradation=Degradation(case.degradation_longitudinal, case.degradation_transverse, case.degradation_shear),
         normal_strength=case.cutting_plane_strengths()[0], shear_strength=case.cutting_plane_strengths()[1],
-        D_intact=D0, stiffness_intact=K, contact_law=law, slave_points=slave_points,
+        D_intact=D0, stiffness_intact=K, contact_law=law, slave_points=slave_points, pattern=pattern,
         slave_kind=kinds[slave_idx], slave_rows=slave_rows, plane_points=plane_points, plane_strain=plane_strain,
         plane_band=plane_band, top_points=top_points, graph=graph, ip_spacing=ip_spacing, timings=timings,
     )

@@ -23,7 +23,7 @@ from ..assembly import stiffness_from
 from ..contact import OPEN, SLIP, STICK, ContactResponse, contact_response
 from ..errors import EfgcutError
 from ..material import LONGITUDINAL, SEPARATION, SHEAR, TRANSVERSE, max_stress_modes, primary_index
-from ..solver import factorize
+from ..solver import PatternSolver, factorize
 from ..solver.lowrank import LowRankSolver
 from .model import CuttingModel
 
@@ -86,13 +86,24 @@ class SimulationResult:
 class _Equilibrium:
     """Newton-Raphson at a fixed tool advance for a fixed damage state."""
 
-    def __init__(self, model: CuttingModel, stiffness: sp.csr_matrix, counters: Counters, reference: bool = False):
+    def __init__(self, model: CuttingModel, stiffness: sp.csr_matrix, counters: Counters, reference: bool = False,
+                 patterns: PatternSolver | None = None, base_tangent: np.ndarray | None = None):
+        """stiffness: the elastic stiffness with supports, on model.pattern. base_tangent: (n_slaves, 2, 2)
+        contact tangent blocks folded into the factorisation; the rest enters as a low-rank update."""
         self.model = model
         self.K = stiffness
         self.counters = counters
         self.reference = reference
+        self.base = np.zeros((model.n_slaves, 2, 2)) if base_tangent is None else base_tangent
+        if reference:
+            return
         t = time.perf_counter()
-        self.solver = LowRankSolver(factorize(stiffness, model.case.linear_solver, model.region.symmetric), model.slave_rows)
+        data = stiffness.data
+        if np.any(self.base):
+            N = model.slave_rows
+            blocks = sp.block_diag(list(self.base), format="csr")
+            data = data + model.pattern.data_of(N.T @ blocks @ N)
+        self.solver = LowRankSolver(patterns.factor(data), model.slave_rows)
         counters.factorizations += 1
         counters.times["factorization"] += time.perf_counter() - t
 
@@ -124,14 +135,9 @@ class _Equilibrium:
             if it > 3 and norm > 1e6 * max(first, floor):
                 raise NewtonFailure(f"diverging at iteration {it} (residual grew {norm / first:.1e} x)")
             t = time.perf_counter()
-            active = np.flatnonzero(resp.status != OPEN)
-            rows = np.column_stack([2 * active, 2 * active + 1]).ravel()
-            G = np.zeros((len(rows), len(rows)))
-            for j in range(2):
-                for k in range(2):
-                    G[j::2, k::2][np.diag_indices(len(active))] = resp.tangent[active, j, k]
             if self.reference:
                 # plain full Newton: assemble and factorise the whole tangent
+                rows, G = _blocks(resp.tangent, resp.status != OPEN)
                 N = m.slave_rows[rows]
                 Kt = (self.K + N.T @ sp.csr_matrix(G) @ N).tocsr()
                 tf = time.perf_counter()
@@ -139,6 +145,8 @@ class _Equilibrium:
                 self.counters.factorizations += 1
                 self.counters.times["factorization"] += time.perf_counter() - tf
             else:
+                delta = resp.tangent - self.base
+                rows, G = _blocks(delta, np.abs(delta).max(axis=(1, 2)) > 1e-12 * m.contact_law.alpha_n)
                 du = self.solver.solve(-r, rows, G)
             self.counters.times["solve"] += time.perf_counter() - t
             self.counters.newton_iterations += 1
@@ -171,6 +179,17 @@ class _Equilibrium:
         return trial, x, resp, r, f_ext
 
 
+def _blocks(tangent: np.ndarray, select: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Rows of the selected slaves in slave_rows, and their 2 x 2 blocks as one block-diagonal matrix."""
+    idx = np.flatnonzero(select)
+    rows = np.column_stack([2 * idx, 2 * idx + 1]).ravel()
+    G = np.zeros((len(rows), len(rows)))
+    for j in range(2):
+        for k in range(2):
+            G[j::2, k::2][np.diag_indices(len(idx))] = tangent[idx, j, k]
+    return rows, G
+
+
 def _forces(resp: ContactResponse) -> tuple[float, float]:
     """Cutting force (tool on workpiece along +x) and thrust force (along -y), N/mm."""
     total = resp.force.sum(axis=0)
@@ -192,7 +211,8 @@ def simulate(model: CuttingModel, progress: Callable[[State, dict], None] | None
                   plane_failed=np.zeros(len(model.plane_points), bool), onset=False,
                   tangential=np.zeros(n_sl), slave_positions=model.slave_points.copy())
     committed_K = model.stiffness_intact
-    committed_eq = _Equilibrium(model, committed_K, counters, reference)
+    patterns = None if reference else PatternSolver(model.pattern, case.linear_solver, region.symmetric)
+    committed_eq = _Equilibrium(model, committed_K, counters, reference, patterns)
     step = case.increment_mm
     cutbacks_in_row = 0
     history: list[dict] = []
@@ -205,7 +225,8 @@ def simulate(model: CuttingModel, progress: Callable[[State, dict], None] | None
     while state.advance < case.max_advance_mm - 1e-12 and not chip:
         target = min(state.advance + step, case.max_advance_mm)
         try:
-            trial, eq, K, iters, res, loops, chip = _increment(model, state, committed_eq, committed_K, target, counters, reference)
+            trial, eq, K, iters, res, loops, chip = _increment(model, state, committed_eq, committed_K, target, counters,
+                                                               reference, patterns)
         except NewtonFailure as why:
             counters.cutbacks += 1
             cutbacks_in_row += 1
@@ -245,7 +266,7 @@ def simulate(model: CuttingModel, progress: Callable[[State, dict], None] | None
 
 
 def _increment(model: CuttingModel, base: State, eq: "_Equilibrium", K: sp.csr_matrix, target: float, counters: Counters,
-               reference: bool = False):
+               reference: bool = False, patterns: PatternSolver | None = None):
     """Equilibrium at `target`, then failure checks and re-equilibration until nothing new fails."""
     case = model.case
     u, x, resp, iters, res = eq.solve(base, base.u, target)
@@ -267,7 +288,7 @@ def _increment(model: CuttingModel, base: State, eq: "_Equilibrium", K: sp.csr_m
             t = time.perf_counter()
             K = _update_stiffness(model, K, changed, modes[changed], new_modes[changed])
             counters.times["assembly"] += time.perf_counter() - t
-            eq = _Equilibrium(model, K, counters, reference)
+            eq = _Equilibrium(model, K, counters, reference, patterns, resp.base_tangent(model.contact_law))
         modes, plane_failed, onset = new_modes, new_plane, new_onset
         u, x, resp, it2, res = eq.solve(base, u, target)
         iters += it2
@@ -289,9 +310,8 @@ def _update_stiffness(model: CuttingModel, K: sp.csr_matrix, points: np.ndarray,
     D_new = model.material.stiffness(deg.factors(new_modes))
     rows = (3 * points[:, None] + np.arange(3)).ravel()
     dK = stiffness_from(region.test_strain_operator[rows], region.strain_operator[rows], region.weights[points], D_new - D_old)
-    out = (K + dK).tocsr()
-    out.sort_indices()
-    return out
+    # stay on the fixed pattern: the factorisation's symbolic analysis is reused
+    return model.pattern.matrix(K.data + model.pattern.data_of(dK))
 
 
 def point_stresses(model: CuttingModel, u: np.ndarray, modes: np.ndarray) -> np.ndarray:

@@ -1,5 +1,6 @@
 """Solvers: pluggable sparse direct backends."""
 
-from .linear import BACKENDS, Factorization, available_backends, factorize, resolve_backend, solve
+from .linear import (BACKENDS, Factorization, FixedPattern, PatternSolver, available_backends, factorize,
+                     resolve_backend, solve)
 
-__all__ = ["BACKENDS", "Factorization", "available_backends", "factorize", "resolve_backend", "solve"]
+__all__ = ["BACKENDS", "Factorization", "FixedPattern", "PatternSolver", "available_backends", "factorize", "resolve_backend", "solve"]

@@ -138,3 +138,105 @@ def solve(K: sp.spmatrix, b: np.ndarray, backend: str = "auto", symmetric: bool 
     if not np.all(np.isfinite(x)):
         raise SolverError("the linear solve gave non-finite values: the stiffness is singular; check the supports")
     return x
+
+
+class FixedPattern:
+    """A sparsity pattern that every matrix of a simulation shares, so that the symbolic
+    factorisation (ordering, elimination tree) is computed once and only numbers change.
+
+    Matrices are held as data arrays aligned with the pattern's CSR entries.
+    """
+
+    def __init__(self, structure: sp.spmatrix):
+        s = sp.csr_matrix(structure, dtype=float, copy=True)
+        s.sum_duplicates()
+        s.sort_indices()
+        self.shape = s.shape
+        self.indptr, self.indices = s.indptr.copy(), s.indices.copy()
+        rows = np.repeat(np.arange(s.shape[0]), np.diff(s.indptr))
+        self.keys = rows.astype(np.int64) * s.shape[1] + s.indices
+
+    @property
+    def nnz(self) -> int:
+        return len(self.indices)
+
+    def data_of(self, M: sp.spmatrix) -> np.ndarray:
+        """M's entries placed on the pattern (M's non-zeros must lie inside it)."""
+        coo = sp.coo_matrix(M)
+        keys = coo.row.astype(np.int64) * self.shape[1] + coo.col
+        pos = np.searchsorted(self.keys, keys)
+        pos = np.minimum(pos, len(self.keys) - 1)
+        if np.any(self.keys[pos] != keys):
+            raise ValueError("matrix has entries outside the fixed sparsity pattern")
+        return np.bincount(pos, weights=coo.data, minlength=self.nnz)
+
+    def matrix(self, data: np.ndarray) -> sp.csr_matrix:
+        return sp.csr_matrix((data, self.indices, self.indptr), shape=self.shape)
+
+
+class PatternSolver:
+    """Numeric refactorisations on a FixedPattern; PARDISO keeps its symbolic analysis.
+
+    factor(data) returns a Factorization. With PARDISO the numeric factor lives in one solver
+    object; a Factorization that is no longer the latest refactorises its own data when used, so
+    going back to an earlier matrix (a cutback) stays correct.
+    """
+
+    def __init__(self, pattern: FixedPattern, backend: str = "auto", symmetric: bool = True):
+        self.pattern = pattern
+        self.symmetric = symmetric
+        self.backend = resolve_backend(backend, symmetric)
+        self._current = None
+        self.n_factorizations = 0
+        if self.backend == "pardiso":
+            import pypardiso
+
+            rows = np.repeat(np.arange(pattern.shape[0]), np.diff(pattern.indptr))
+            self._take = np.flatnonzero(pattern.indices >= rows) if symmetric else np.arange(pattern.nnz)
+            A = sp.csr_matrix((np.ones(len(self._take)), pattern.indices[self._take],
+                               np.r_[0, np.cumsum(np.bincount(rows[self._take], minlength=pattern.shape[0]))]),
+                              shape=pattern.shape)
+            self._A = A
+            self._solver = pypardiso.PyPardisoSolver(mtype=2 if symmetric else 11)
+            self._solver.set_phase(11)
+            self._solver._call_pardiso(A, np.zeros((A.shape[0], 1)))
+
+    def factor(self, data: np.ndarray) -> "Factorization":
+        self.n_factorizations += 1
+        if self.backend != "pardiso":
+            return factorize(self.pattern.matrix(data), self.backend, self.symmetric)
+        return _PatternPardiso(self, np.asarray(data, float).copy())
+
+    def _numeric(self, owner: "_PatternPardiso") -> None:
+        import pypardiso
+
+        self._A.data = owner.data[self._take]
+        self._solver.set_phase(22)
+        try:
+            self._solver._call_pardiso(self._A, np.zeros((self._A.shape[0], 1)))
+        except pypardiso.pardiso_wrapper.PyPardisoError as err:
+            raise SolverError(f"PARDISO could not factorise the tangent ({err}); it is not positive definite. "
+                              "Check the supports, or use linear_solver = 'superlu'") from None
+        self._current = owner
+
+
+class _PatternPardiso:
+    backend = "pardiso"
+
+    def __init__(self, parent: PatternSolver, data: np.ndarray):
+        self.parent, self.data = parent, data
+        parent._numeric(self)
+
+    def solve(self, b):
+        p = self.parent
+        if p._current is not self:
+            p._numeric(self)
+            p.n_factorizations += 1
+        b = np.asarray(b, float)
+        rhs = np.asfortranarray(b.reshape(b.shape[0], -1))
+        p._solver.set_phase(33)
+        x = p._solver._call_pardiso(p._A, rhs)
+        return x.reshape(b.shape)
+
+    def __del__(self):
+        pass
