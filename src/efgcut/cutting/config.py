@@ -68,6 +68,8 @@ class CuttingCase(BaseModel):
     fine_below_mm: float = Field(0.3, description="depth of the finest zone below the cutting plane")
     grading: float = Field(1.18, description="growth ratio of the cell size away from the finest zone")
     plane_spacing_mm: Optional[float] = Field(None, description="spacing of the primary criterion's points on the cutting plane; default depth / 10")
+    failure_length_mm: Optional[float] = Field(
+        None, description="nonlocal averaging length of the stresses in both failure criteria; None = local (the seed's model)")
     # contact and constraints
     contact_penalty: float = Field(10.0, description="contact penalty alpha_n / E1 (dimensionless)")
     tangential_penalty_ratio: float = Field(1.0, description="alpha_t / alpha_n")
@@ -123,6 +125,9 @@ class CuttingCase(BaseModel):
                 "move the tool start or shrink the fine zone")
         if self.plane_spacing_mm is not None and not 0 < self.plane_spacing_mm <= self.depth_mm:
             bad("plane_spacing_mm", f"{self.plane_spacing_mm} mm must be > 0 and <= the depth of cut", "use e.g. depth / 10")
+        if self.failure_length_mm is not None and not 0 < self.failure_length_mm <= self.depth_mm:
+            bad("failure_length_mm", f"{self.failure_length_mm} mm must be > 0 and <= the depth of cut",
+                "use e.g. 0.01 to 0.03, or leave it unset for the local criteria")
         if self.nodes < 200:
             bad("nodes", f"{self.nodes} nodes is too few for the cutting zone", "use at least 200 (default 9288)")
         if not self.d_max > 0:

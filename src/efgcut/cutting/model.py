@@ -47,6 +47,8 @@ class CuttingModel:
     plane_band: np.ndarray
     top_points: np.ndarray
     graph: PointGraph
+    nonlocal_points: sp.csr_matrix | None
+    nonlocal_plane: sp.csr_matrix | None
     ip_spacing: np.ndarray
     timings: dict = field(default_factory=dict, compare=False)
 
@@ -120,6 +122,10 @@ def build_model(case: CuttingCase) -> CuttingModel:
     chip_zone = ((ip[:, 1] >= yc - case.fine_below_mm) & (ip[:, 0] >= wp.x_tip - case.fine_behind_mm)
                  & (ip[:, 0] <= wp.x_tip + case.fine_ahead_mm))
     graph = PointGraph.build(ip, ip_spacing, region=chip_zone)
+    nonlocal_points = nonlocal_plane = None
+    if case.failure_length_mm is not None:
+        nonlocal_points = nonlocal_average(ip, region.weights, ip, case.failure_length_mm, identity_outside=~chip_zone)
+        nonlocal_plane = nonlocal_average(plane_points, region.weights, ip, case.failure_length_mm)
     timings["contact_failure_setup"] = time.perf_counter() - t
     return CuttingModel(
         case=case, workpiece=wp, tool=tool, region=region, material=material,
@@ -128,8 +134,32 @@ def build_model(case: CuttingCase) -> CuttingModel:
         normal_strength=case.cutting_plane_strengths()[0], shear_strength=case.cutting_plane_strengths()[1],
         D_intact=D0, stiffness_intact=K, contact_law=law, slave_points=slave_points, pattern=pattern,
         slave_kind=kinds[slave_idx], slave_rows=slave_rows, plane_points=plane_points, plane_strain=plane_strain,
-        plane_band=plane_band, top_points=top_points, graph=graph, ip_spacing=ip_spacing, timings=timings,
+        plane_band=plane_band, top_points=top_points, graph=graph, ip_spacing=ip_spacing,
+        nonlocal_points=nonlocal_points, nonlocal_plane=nonlocal_plane, timings=timings,
     )
+
+
+def nonlocal_average(targets: np.ndarray, weights: np.ndarray, points: np.ndarray, length: float,
+                     identity_outside: np.ndarray | None = None) -> sp.csr_matrix:
+    """Rows of Gaussian averages exp(-(r / length)^2), truncated at 2 length and weighted by the
+    quadrature weights, of point values at each target (n_targets x n_points, rows sum to 1).
+    Rows flagged in identity_outside (targets = points) keep their own value."""
+    import itertools
+
+    from scipy.spatial import cKDTree
+
+    hits = cKDTree(points).query_ball_point(targets, r=2.0 * length)
+    lengths = np.fromiter(map(len, hits), dtype=np.intp, count=len(targets))
+    cols = np.fromiter(itertools.chain.from_iterable(hits), dtype=np.intp, count=int(lengths.sum()))
+    rows = np.repeat(np.arange(len(targets)), lengths)
+    r2 = np.sum((targets[rows] - points[cols]) ** 2, axis=1)
+    w = weights[cols] * np.exp(-r2 / length**2)
+    W = sp.csr_matrix((w, (rows, cols)), shape=(len(targets), len(points)))
+    W = sp.diags(1.0 / np.asarray(W.sum(axis=1)).ravel()) @ W
+    if identity_outside is not None:
+        keep = sp.diags((~identity_outside).astype(float))
+        W = keep @ W + sp.diags(identity_outside.astype(float))
+    return W.tocsr()
 
 
 def _parent_cells(region: Region, wp: Workpiece) -> np.ndarray:

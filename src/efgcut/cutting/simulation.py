@@ -217,7 +217,7 @@ def simulate(model: CuttingModel, progress: Callable[[State, dict], None] | None
     cutbacks_in_row = 0
     history: list[dict] = []
     snapshots = [state]
-    peak = [0.0, 0.0]
+    peak = [-np.inf, -np.inf]
     chip, at_chip, chip_forces = False, None, (0.0, 0.0)
     emit = log or (lambda s: None)
     emit("advance_mm, newton_iterations, rel_residual, active_contacts, stick, slip, failure_loops, "
@@ -258,6 +258,8 @@ def simulate(model: CuttingModel, progress: Callable[[State, dict], None] | None
         snapshots.append(state)
     counters.back_substitutions = counters.newton_iterations
     final_forces = chip_forces if chip else state.forces
+    if not history:
+        peak = list(state.forces)
     return SimulationResult(
         model=model, final=state, history=history, snapshots=snapshots, chip_complete=chip,
         cutting_force=final_forces[0], thrust_force=final_forces[1], peak_cutting_force=peak[0],
@@ -325,8 +327,12 @@ def _check_failure(model: CuttingModel, u: np.ndarray, advance: float, modes, pl
     modes = modes.copy()
     plane_failed = plane_failed.copy()
     tip_x = model.workpiece.x_tip + advance
-    # primary criterion (eq. 21) at the cutting-plane points ahead of the tip, intact stiffness
-    sigma = (model.D_intact @ (model.plane_strain @ u).reshape(-1, 3).T).T
+    # primary criterion (eq. 21) at the cutting-plane points ahead of the tip: local (intact
+    # stiffness at the point), or nonlocal (average of the integration points' stresses)
+    if model.nonlocal_plane is None:
+        sigma = (model.D_intact @ (model.plane_strain @ u).reshape(-1, 3).T).T
+    else:
+        sigma = model.nonlocal_plane @ point_stresses(model, u, modes)
     fp = primary_index(sigma, model.normal_strength, model.shear_strength)
     ahead = model.plane_points[:, 0] > tip_x - 1e-12
     newly = ahead & ~plane_failed & (fp >= 1.0)
@@ -338,7 +344,10 @@ def _check_failure(model: CuttingModel, u: np.ndarray, advance: float, modes, pl
         onset = bool(np.any(plane_failed[1:] & plane_failed[:-1]))
     if onset:
         # secondary criterion (eq. 22) in material axes at every integration point
-        s_mat = model.material.to_material_axes(point_stresses(model, u, modes))
+        sig = point_stresses(model, u, modes)
+        if model.nonlocal_points is not None:
+            sig = model.nonlocal_points @ sig
+        s_mat = model.material.to_material_axes(sig)
         modes |= max_stress_modes(s_mat, model.strengths)
     return modes, plane_failed, onset
 
