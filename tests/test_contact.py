@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from efgcut.assembly import Dirichlet, assemble_stiffness, build_region, dirichlet_terms, vector_operator
-from efgcut.contact import OPEN, SLIP, STICK, ContactLaw, contact_response
+from efgcut.contact import OPEN, SLIP, STICK, ContactLaw, contact_response, tangent_blocks
 from efgcut.cutting.tool import RigidTool
 from efgcut.discretisation import grid_nodes, structured_cells
 from efgcut.material import isotropic
@@ -126,12 +126,7 @@ def _press(region, K, slaves, law, tool, advance, iters=20, u0=None):
         residuals.append(np.linalg.norm(r))
         if residuals[-1] < 1e-11 * max(1.0, np.linalg.norm(N.T @ resp.force.ravel())):
             break
-        act = np.flatnonzero(resp.status != OPEN)
-        rows = np.column_stack([2 * act, 2 * act + 1]).ravel()
-        G = np.zeros((len(rows), len(rows)))
-        for j in range(2):
-            for k in range(2):
-                G[j::2, k::2][np.diag_indices(len(act))] = resp.tangent[act, j, k]
+        rows, G = tangent_blocks(resp.tangent, resp.status != OPEN)
         u = u + solver.solve(-r, rows, G)
     return u, resp, residuals
 

@@ -5,7 +5,7 @@ import sys
 import numpy as np
 import pytest
 
-from efgcut.contact import OPEN
+from efgcut.contact import OPEN, tangent_blocks
 from efgcut.cutting import simulation as sim
 from efgcut.cutting.config import make_case
 from efgcut.cutting.model import build_model
@@ -60,12 +60,7 @@ def test_full_tangent_matches_finite_differences_with_degradation_and_contact(co
     def residual(v):
         return eq._residual(v, state, 0.002)[2]
 
-    act = np.flatnonzero(resp.status != OPEN)
-    rows = np.column_stack([2 * act, 2 * act + 1]).ravel()
-    G = np.zeros((len(rows), len(rows)))
-    for j in range(2):
-        for k in range(2):
-            G[j::2, k::2][np.diag_indices(len(act))] = resp.tangent[act, j, k]
+    rows, G = tangent_blocks(resp.tangent, resp.status != OPEN)
     N = m.slave_rows[rows]
     rng = np.random.default_rng(0)
     for _ in range(3):

@@ -1,5 +1,5 @@
 """Penalty frictional contact with a rigid body."""
 
-from .penalty import OPEN, SLIP, STICK, ContactLaw, ContactResponse, contact_response
+from .penalty import OPEN, SLIP, STICK, ContactLaw, ContactResponse, contact_response, tangent_blocks
 
-__all__ = ["OPEN", "SLIP", "STICK", "ContactLaw", "ContactResponse", "contact_response"]
+__all__ = ["OPEN", "SLIP", "STICK", "ContactLaw", "ContactResponse", "contact_response", "tangent_blocks"]

@@ -75,3 +75,15 @@ def contact_response(gap: np.ndarray, normal: np.ndarray, dnormal: np.ndarray, s
     status[active] = STICK
     status[slipping] = SLIP
     return ContactResponse(force=force, tangent=-J, status=status, tangential=ft, normal_force=fn, normal=normal)
+
+
+def tangent_blocks(tangent: np.ndarray, select: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """For the selected points: their rows in a (2 n_points)-row interpolation operator, and their
+    2 x 2 tangent blocks as one block-diagonal matrix."""
+    idx = np.flatnonzero(select)
+    rows = np.column_stack([2 * idx, 2 * idx + 1]).ravel()
+    G = np.zeros((len(rows), len(rows)))
+    for j in range(2):
+        for k in range(2):
+            G[j::2, k::2][np.diag_indices(len(idx))] = tangent[idx, j, k]
+    return rows, G

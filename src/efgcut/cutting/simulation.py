@@ -20,7 +20,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..assembly import stiffness_from
-from ..contact import OPEN, SLIP, STICK, ContactResponse, contact_response
+from ..contact import OPEN, SLIP, STICK, ContactResponse, contact_response, tangent_blocks
 from ..errors import EfgcutError
 from ..material import LONGITUDINAL, SEPARATION, SHEAR, TRANSVERSE, max_stress_modes, primary_index
 from ..solver import PatternSolver, factorize
@@ -137,7 +137,7 @@ class _Equilibrium:
             t = time.perf_counter()
             if self.reference:
                 # plain full Newton: assemble and factorise the whole tangent
-                rows, G = _blocks(resp.tangent, resp.status != OPEN)
+                rows, G = tangent_blocks(resp.tangent, resp.status != OPEN)
                 N = m.slave_rows[rows]
                 Kt = (self.K + N.T @ sp.csr_matrix(G) @ N).tocsr()
                 tf = time.perf_counter()
@@ -146,7 +146,7 @@ class _Equilibrium:
                 self.counters.times["factorization"] += time.perf_counter() - tf
             else:
                 delta = resp.tangent - self.base
-                rows, G = _blocks(delta, np.abs(delta).max(axis=(1, 2)) > 1e-12 * m.contact_law.alpha_n)
+                rows, G = tangent_blocks(delta, np.abs(delta).max(axis=(1, 2)) > 1e-12 * m.contact_law.alpha_n)
                 du = self.solver.solve(-r, rows, G)
             self.counters.times["solve"] += time.perf_counter() - t
             self.counters.newton_iterations += 1
@@ -177,17 +177,6 @@ class _Equilibrium:
             s *= 0.5
         n, trial, (x, resp, r, f_ext) = best
         return trial, x, resp, r, f_ext
-
-
-def _blocks(tangent: np.ndarray, select: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Rows of the selected slaves in slave_rows, and their 2 x 2 blocks as one block-diagonal matrix."""
-    idx = np.flatnonzero(select)
-    rows = np.column_stack([2 * idx, 2 * idx + 1]).ravel()
-    G = np.zeros((len(rows), len(rows)))
-    for j in range(2):
-        for k in range(2):
-            G[j::2, k::2][np.diag_indices(len(idx))] = tangent[idx, j, k]
-    return rows, G
 
 
 def _forces(resp: ContactResponse) -> tuple[float, float]:
