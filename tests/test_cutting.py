@@ -101,7 +101,7 @@ def test_max_cutbacks_zero_raises_clear_error(monkeypatch):
     with pytest.raises(sim.ConvergenceError) as info:
         sim.simulate(model)
     msg = str(info.value)
-    assert "tool advance 0.00050 mm" in msg and "max_cutbacks" in msg and "forced divergence" in msg
+    assert "tool advance 0.0005 mm" in msg and "max_cutbacks" in msg and "forced divergence" in msg
 
 
 def test_edge_radius_is_accepted():

@@ -145,6 +145,81 @@ def run(
 
 
 @app.command()
+def sweep(
+    rake: Optional[str] = typer.Option(None, "--rake", help="Rake angles, e.g. 0,5,10."),
+    fibre_angle: Optional[str] = typer.Option(None, "--fibre-angle", help="Fibre angles, e.g. 0,15,30,45,60,75,90."),
+    dmax: Optional[str] = typer.Option(None, "--dmax", help="d_max values, e.g. 1,1.5,2."),
+    weight: Optional[str] = typer.Option(None, "--weight", help="Weights, e.g. cubic,quartic."),
+    nodes: Optional[str] = typer.Option(None, "--nodes", help="Node counts, e.g. 2000,9288."),
+    depth: Optional[str] = typer.Option(None, "--depth", help="Depths of cut, mm."),
+    friction: Optional[str] = typer.Option(None, "--friction", help="Friction coefficients."),
+    edge_radius: Optional[str] = typer.Option(None, "--edge-radius", help="Edge radii, mm."),
+    set_: Optional[list[str]] = typer.Option(None, "--set", help="Any other setting as KEY=V1,V2 (repeatable)."),
+    study: Optional[str] = typer.Option(None, "--study", help="A built-in study: paper-forces, dmax-weight, node-density."),
+    config: Optional[Path] = typer.Option(None, "--config", help="TOML: base settings ([case] or flat) and a [sweep] table of lists."),
+    out: Optional[Path] = typer.Option(None, "--out", help="Results folder (default ./sweeps/<study>-<hash>; the same command resumes)."),
+    jobs: Optional[int] = typer.Option(None, "--jobs", help="Worker processes on this machine (default: the number of cores)."),
+    scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Run on a Dask cluster, e.g. tcp://HOST:8786."),
+    vtk: bool = typer.Option(False, "--vtk/--no-vtk", help="Write each case's ParaView collection (off: saves disk)."),
+    retry_failed: bool = typer.Option(False, "--retry-failed", help="Run failed cases again."),
+) -> None:
+    """Run many cases (full factorial over the given lists), in parallel, resumably."""
+    import hashlib
+
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
+    from .studies import build_sweep, run_sweep
+
+    lists = {"rake_deg": rake, "fibre_angle_deg": fibre_angle, "d_max": dmax, "weight": weight, "nodes": nodes,
+             "depth_mm": depth, "friction": friction, "edge_radius_mm": edge_radius}
+    axes_text = {k: v for k, v in lists.items() if v is not None}
+    for item in set_ or []:
+        if "=" not in item:
+            raise EfgcutError(f"--set {item!r}: expected KEY=V1,V2")
+        key, _, values = item.partition("=")
+        axes_text[key.strip()] = values
+    if jobs is not None and jobs < 1:
+        raise EfgcutError(f"--jobs {jobs}: need at least 1 worker")
+    definition = build_sweep(study, axes_text, config)
+    if out is None:
+        digest = hashlib.sha1(json.dumps(definition.definition(), sort_keys=True).encode()).hexdigest()[:8]
+        out = Path("sweeps") / f"{study or 'sweep'}-{digest}"
+    columns = [TextColumn("[bold]sweep"), BarColumn(), TextColumn("{task.fields[counts]}"), TimeElapsedColumn(),
+               TextColumn("ETA"), TimeRemainingColumn()]
+    with Progress(*columns) as bar:
+        task = bar.add_task("sweep", total=None, counts="starting ...")
+
+        def show(c):
+            bar.update(task, total=c["total"] - c["skipped"], completed=c["done"] + c["failed"] - c["skipped"],
+                       counts=f"{c['done']}/{c['total']} done, {c['running']} running, {c['failed']} failed")
+
+        rows = run_sweep(out, definition, jobs=jobs, scheduler=scheduler, vtk=vtk, retry_failed=retry_failed, on_progress=show)
+    n_done = sum(r["status"] == "done" for r in rows)
+    n_failed = sum(r["status"] == "failed" for r in rows)
+    console.print(f"{n_done} of {len(rows)} cases done, {n_failed} failed; results in {out / 'results.csv'}")
+    if n_failed:
+        for r in rows:
+            if r["status"] == "failed":
+                console.print(f"  [red]failed[/] {r['case_id']}: {r['error']}")
+
+
+@app.command()
+def report(folder: Path = typer.Argument(..., help="A sweep's results folder.")) -> None:
+    """Figures, a Markdown report and a self-contained HTML page from a sweep folder."""
+    from .studies import build_report
+
+    out = build_report(folder)
+    console.print(f"wrote {len(out['figures'])} figure(s), report.md and report.html in {out['folder']}")
+    for rake, lines in out["tables"]:
+        t = Table(title=f"rake {rake:g} deg (N/mm)")
+        for h in ("theta", "case", "peak Fc", "peak Ft", "Fc at chip", "Ft at chip", "seed Fc", "diff %"):
+            t.add_column(h, justify="right")
+        for line in lines:
+            t.add_row(*line)
+        console.print(t)
+
+
+@app.command()
 def version() -> None:
     """Print the efgcut version."""
     console.print(__version__)

@@ -222,7 +222,7 @@ def simulate(model: CuttingModel, progress: Callable[[State, dict], None] | None
             emit(f"# cutback at advance {target:.6f} mm: {why}; increment {step:.3g} -> {step / 2:.3g} mm")
             if cutbacks_in_row > case.max_cutbacks:
                 raise ConvergenceError(
-                    f"the solution did not converge at tool advance {target:.5f} mm after {case.max_cutbacks} cutbacks "
+                    f"the solution did not converge at tool advance {target:.6g} mm after {case.max_cutbacks} cutbacks "
                     f"(last: {why}). Fix: raise max_newton_iterations (now {case.max_newton_iterations}) or "
                     f"max_cutbacks (now {case.max_cutbacks}), lower increment_mm (now {case.increment_mm}), or lower "
                     f"contact_penalty (now {case.contact_penalty})") from None

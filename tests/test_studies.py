@@ -1,0 +1,136 @@
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from efgcut.errors import EfgcutError
+from efgcut.studies import build_report, build_sweep, run_sweep
+from efgcut.studies.grid import parse_values
+
+FAST = {"nodes": 1200, "max_advance_mm": 0.03}
+
+
+def small_sweep(**axes):
+    sweep = build_sweep(None, axes, None)
+    return type(sweep)(base={**FAST, **sweep.base}, axes=sweep.axes)
+
+
+def read_csv(path):
+    with open(path) as fh:
+        return list(csv.DictReader(fh))
+
+
+def test_process_pool_sweep_records_a_failing_case_and_goes_on(tmp_path):
+    sweep = small_sweep(**{"fibre-angle": "45,90", "max_newton_iterations": "1,30"})
+    rows = run_sweep(tmp_path / "s", sweep, jobs=2)
+    assert len(rows) == 4
+    status = {(r["fibre_angle_deg"], r["max_newton_iterations"]): r["status"] for r in rows}
+    assert status[(45.0, 1)] == "failed" and status[(45.0, 30)] == "done" and status[(90.0, 30)] == "done"
+    failed = [r for r in rows if r["status"] == "failed"]
+    assert "did not converge" in failed[0]["error"] and "max_newton_iterations" in failed[0]["error"]
+    csv_rows = read_csv(tmp_path / "s" / "results.csv")
+    assert len(csv_rows) == 4 and {r["status"] for r in csv_rows} == {"done", "failed"}
+    # a rerun skips everything that finished (done or failed): nothing is recomputed
+    stamp = {p: p.stat().st_mtime_ns for p in (tmp_path / "s" / "cases").rglob("summary.json")}
+    run_sweep(tmp_path / "s", sweep, jobs=2)
+    assert stamp == {p: p.stat().st_mtime_ns for p in (tmp_path / "s" / "cases").rglob("summary.json")}
+
+
+def test_dask_local_cluster_sweep(tmp_path):
+    from distributed import LocalCluster
+
+    sweep = small_sweep(**{"fibre-angle": "45,90"})
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                      dashboard_address=None) as cluster:
+        rows = run_sweep(tmp_path / "d", sweep, scheduler=cluster.scheduler_address)
+    assert [r["status"] for r in rows] == ["done", "done"]
+    assert all(float(r["cutting_force"]) > 0 for r in read_csv(tmp_path / "d" / "results.csv"))
+
+
+def test_unreachable_scheduler_fails_fast(tmp_path):
+    t0 = time.perf_counter()
+    with pytest.raises(EfgcutError, match="127.0.0.1:9"):
+        run_sweep(tmp_path / "x", small_sweep(**{"fibre-angle": "90"}), scheduler="tcp://127.0.0.1:9")
+    assert time.perf_counter() - t0 < 15
+
+
+def test_folder_with_a_different_sweep_is_refused(tmp_path):
+    run_sweep(tmp_path / "s", small_sweep(**{"fibre-angle": "90"}), jobs=1)
+    with pytest.raises(EfgcutError, match="different sweep"):
+        run_sweep(tmp_path / "s", small_sweep(**{"fibre-angle": "45"}), jobs=1)
+
+
+@pytest.mark.parametrize("text", ["", "0,,5", "abc"])
+def test_malformed_lists(text):
+    with pytest.raises(EfgcutError):
+        parse_values("rake", text)
+
+
+def test_unknown_study_and_axis():
+    with pytest.raises(EfgcutError, match="unknown study"):
+        build_sweep("magic", {}, None)
+    with pytest.raises(EfgcutError, match="not a setting"):
+        build_sweep(None, {"rakee": "1,2"}, None)
+
+
+def test_studies_presets_expand():
+    assert len(build_sweep("paper-forces", {}, None).cases()) == 21
+    assert len(build_sweep(None, {}, None).cases()) == 21  # the default is the seed's grid
+    assert len(build_sweep("dmax-weight", {"rake": "5"}, None).cases()) == 7 * 3 * 2
+
+
+def test_config_sweep_table(tmp_path):
+    cfg = tmp_path / "s.toml"
+    cfg.write_text("nodes = 1200\n[sweep]\nfibre_angle_deg = [15, 90]\nd_max = [1.5, 2.0]\n")
+    sweep = build_sweep(None, {}, cfg)
+    assert sweep.base == {"nodes": 1200} and len(sweep.cases()) == 4
+
+
+def test_kill_9_mid_sweep_then_resume(tmp_path):
+    out = tmp_path / "k"
+    args = [sys.executable, "-m", "efgcut.cli", "sweep", "--fibre-angle", "45,60,75,90", "--nodes", "1200",
+            "--set", "max_advance_mm=0.03", "--jobs", "1", "--out", str(out)]
+    proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    deadline = time.time() + 120
+    while time.time() < deadline and len(list(out.glob("cases/*/summary.json"))) < 1:
+        time.sleep(0.2)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    finished_before = len(list(out.glob("cases/*/summary.json")))
+    assert 1 <= finished_before < 4
+    for p in out.rglob("*.json"):  # nothing torn
+        json.loads(p.read_text())
+    res = subprocess.run(args, capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    rows = read_csv(out / "results.csv")
+    assert len(rows) == 4 and len({r["case_id"] for r in rows}) == 4
+    assert all(r["status"] == "done" for r in rows)
+    assert not list(out.rglob(".*.tmp"))
+
+
+def test_report_from_a_small_results_folder(tmp_path):
+    out = tmp_path / "r"
+    run_sweep(out, small_sweep(**{"fibre-angle": "15,90", "dmax": "1.5,2"}), jobs=2)
+    info = build_report(out)
+    rep = out / "report"
+    for name in ("forces.png", "sensitivity_dmax.png", "report.md", "report.html"):
+        assert (rep / name).stat().st_size > 0
+    assert "data:image/png;base64," in (rep / "report.html").read_text()
+    rows = {(float(r["fibre_angle_deg"]), float(r["d_max"])): r for r in read_csv(out / "results.csv")}
+    (rake, lines), = info["tables"]
+    assert rake == 5.0 and len(lines) == 4
+    for line in lines:
+        theta, dmax = float(line[0]), float(line[1].split("d_max=")[1])
+        row = rows[(theta, dmax)]
+        assert line[2] == f"{float(row['peak_cutting_force']):.2f}" and line[3] == f"{float(row['peak_thrust_force']):.2f}"
+        if theta == 90.0:
+            assert line[6] == "64"
+            assert line[7] == f"{100 * (float(row['peak_cutting_force']) - 64) / 64:+.1f}"
+    md = (rep / "report.md").read_text()
+    assert "| 90 |" in md and "seed paper" in md
