@@ -93,50 +93,61 @@ class Workpiece:
 
 
 def build_workpiece(case: CuttingCase, h_fine: float | None = None) -> Workpiece:
-    """Workpiece with about case.nodes nodes (h_fine, the finest cell size in mm, found by bisection)."""
-    if h_fine is not None:
-        return _workpiece(case, h_fine)
-    lo, hi = case.depth_mm / 200.0, case.depth_mm  # fine spacing bounds
-    best = None
-    for _ in range(40):
-        mid = np.sqrt(lo * hi)
-        wp = _workpiece(case, mid)
-        n = len(wp.nodes)
-        if best is None or abs(n - case.nodes) < abs(len(best.nodes) - case.nodes):
-            best = wp
-        if abs(n - case.nodes) <= 0.01 * case.nodes:
-            break
-        if n > case.nodes:
-            lo = mid
-        else:
-            hi = mid
-    return best
+    """Workpiece with about case.nodes nodes (h_fine, the finest cell size in mm, found by bisection
+    on the node count, which follows from the grid lines without building the cloud)."""
+    if h_fine is None:
+        lo, hi = case.depth_mm / 200.0, case.depth_mm
+        best = None
+        for _ in range(60):
+            mid = np.sqrt(lo * hi)
+            n = _node_count(*_grid_lines(case, mid))
+            if best is None or abs(n - case.nodes) < abs(best[1] - case.nodes):
+                best = (mid, n)
+            if abs(n - case.nodes) <= 0.01 * case.nodes or hi / lo < 1 + 1e-9:
+                break
+            lo, hi = (mid, hi) if n > case.nodes else (lo, mid)
+        h_fine = best[0]
+    return _workpiece(case, h_fine)
 
 
-def _workpiece(case: CuttingCase, h: float) -> Workpiece:
+def _grid_lines(case: CuttingCase, h: float):
+    """Grid lines of the lower block (xs, ys_low), the chip layer's columns xi and its row count."""
     a, L, H, x0 = case.depth_mm, case.length_mm, case.height_mm, case.tool_start_mm
     yc = H - a
     n_layer = max(2, int(round(a / h)))
     hy = a / n_layer  # the chip layer holds a whole number of rows
     h_max = max(16 * h, 0.05 * min(L, H))
     xs = graded_lines(0.0, L, x0 - case.fine_behind_mm, x0 + case.fine_ahead_mm, h, case.grading, h_max)
-    xs = xs[(xs > 1e-12) & (xs < L - 1e-12)]
-    xs = np.unique(np.concatenate([[0.0, x0, L], xs]))
+    xs = np.unique(np.concatenate([[0.0, x0, L], xs[(xs > 1e-12) & (xs < L - 1e-12)]]))
     ys_low = graded_lines(0.0, yc, yc - case.fine_below_mm, yc, hy, case.grading, h_max)
     ys_low = np.unique(np.concatenate([[0.0], ys_low[(ys_low > 1e-12) & (ys_low < yc - 1e-12)], [yc]]))
+    xi = xs[xs >= x0 - 1e-12]
+    return xs, ys_low, xi, n_layer
+
+
+def _node_count(xs, ys_low, xi, n_layer) -> int:
+    """Cell centres + boundary-edge midpoints + the six corners of the stepped outline."""
+    nx, ny, nu = len(xs) - 1, len(ys_low) - 1, len(xi) - 1
+    cells = nx * ny + nu * n_layer
+    boundary = nx + 2 * ny + n_layer + (nx - nu) + n_layer + nu  # bottom, sides, right of layer, machined, step, top
+    return cells + boundary + 6
+
+
+def _workpiece(case: CuttingCase, h: float) -> Workpiece:
+    L, x0 = case.length_mm, case.tool_start_mm
+    yc = case.cutting_plane_y
+    xs, ys_low, xi, n_layer = _grid_lines(case, h)
+    hy = case.depth_mm / n_layer
     if np.diff(xs).min() < 0.2 * h or np.diff(ys_low).min() < 0.2 * hy:
         raise SettingError("nodes", "the graded grid produced a sliver cell", "change the node count or the fine zone sizes")
     lower = structured_cells(xs, ys_low)
     # chip layer: columns from the step to L, sheared so that the column at x0 follows the step face
-    ys_up = np.linspace(yc, H, n_layer + 1)
-    xi = xs[xs >= x0 - 1e-12]
-    upper = structured_cells(xi, ys_up)
+    upper = structured_cells(xi, np.linspace(yc, case.height_mm, n_layer + 1))
     v = upper.vertices.copy()
     slope = np.tan(np.deg2rad(case.rake_deg)) if case.step_face == "rake" else 0.0
     shift = -(v[:, 1] - yc) * slope
     v[:, 0] = v[:, 0] + shift * (L - v[:, 0]) / (L - x0)
-    upper = Cells(vertices=v, quads=upper.quads)
-    cells = merge_cells(lower, upper)
+    cells = merge_cells(lower, Cells(vertices=v, quads=upper.quads))
     nodes = node_cloud(cells)
     return Workpiece(case=case, cells=cells, nodes=nodes, h_fine=float(h))
 

@@ -61,7 +61,7 @@ class Counters:
     newton_iterations: int = 0
     cutbacks: int = 0
     factorizations: int = 0
-    back_substitutions: int = 0
+    back_substitutions: int = 0  # solve calls on a factorisation (a multi-column solve counts once)
     failure_loops: int = 0
     times: dict = field(default_factory=lambda: {"factorization": 0.0, "solve": 0.0, "contact": 0.0,
                                                  "failure": 0.0, "assembly": 0.0})
@@ -147,7 +147,9 @@ class _Equilibrium:
             else:
                 delta = resp.tangent - self.base
                 rows, G = tangent_blocks(delta, np.abs(delta).max(axis=(1, 2)) > 1e-12 * m.contact_law.alpha_n)
+                before = self.solver.n_solves
                 du = self.solver.solve(-r, rows, G)
+                self.counters.back_substitutions += self.solver.n_solves - before
             self.counters.times["solve"] += time.perf_counter() - t
             self.counters.newton_iterations += 1
             u, x, resp, r, f_ext = self._line_search(u, du, norm, base, advance)
@@ -245,7 +247,6 @@ def simulate(model: CuttingModel, progress: Callable[[State, dict], None] | None
         step = min(step * case.growth_factor, case.increment_mm)
     if snapshots[-1] is not state:
         snapshots.append(state)
-    counters.back_substitutions = counters.newton_iterations
     final_forces = chip_forces if chip else state.forces
     if not history:
         peak = list(state.forces)

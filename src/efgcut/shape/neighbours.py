@@ -77,14 +77,20 @@ def find_neighbours(points: np.ndarray, nodes: np.ndarray, radii: np.ndarray, su
     radii = validate_radii(radii, len(nodes), support)
     n_points = len(points)
     if support == "circular":
-        reach, norm = radii, 2.0
+        point_idx, node_idx = _candidates(points, nodes, radii, 2.0)
     else:
-        reach, norm = radii.max(axis=1), np.inf
-    # Querying per node handles node-dependent radii exactly, without a global worst-case radius.
-    hits = cKDTree(points).query_ball_point(nodes, r=reach, p=norm, return_sorted=False)
-    lengths = np.fromiter(map(len, hits), dtype=np.intp, count=len(nodes))
-    point_idx = np.fromiter(itertools.chain.from_iterable(hits), dtype=np.intp, count=int(lengths.sum()))
-    node_idx = np.repeat(np.arange(len(nodes)), lengths)
+        # Elongated supports: group nodes by aspect ratio (powers of 2) and search each group in
+        # coordinates stretched to make its supports nearly square, so that the candidates from
+        # the Chebyshev ball are at most about twice the true neighbours.
+        aspect = np.round(np.log2(radii[:, 0] / radii[:, 1])).astype(int)
+        parts = []
+        for a in np.unique(aspect):
+            sel = np.flatnonzero(aspect == a)
+            stretch = np.array([1.0, 2.0 ** a])
+            p_idx, n_loc = _candidates(points * stretch, nodes[sel] * stretch, (radii[sel] * stretch).max(axis=1), np.inf)
+            parts.append((p_idx, sel[n_loc]))
+        point_idx = np.concatenate([q for q, _ in parts])
+        node_idx = np.concatenate([n for _, n in parts])
     delta = points[point_idx] - nodes[node_idx]
     if support == "circular":
         inside = np.einsum("ij,ij->i", delta, delta) < radii[node_idx] ** 2
@@ -92,6 +98,14 @@ def find_neighbours(points: np.ndarray, nodes: np.ndarray, radii: np.ndarray, su
         inside = np.all(np.abs(delta) < radii[node_idx], axis=1)
     point_idx, node_idx = point_idx[inside], node_idx[inside]
     return _pad(point_idx, node_idx, n_points)
+
+
+def _candidates(points, nodes, reach, norm):
+    """(point, node) pairs within reach of each node; per-node queries handle per-node radii exactly."""
+    hits = cKDTree(points).query_ball_point(nodes, r=reach, p=norm, return_sorted=False)
+    lengths = np.fromiter(map(len, hits), dtype=np.intp, count=len(nodes))
+    point_idx = np.fromiter(itertools.chain.from_iterable(hits), dtype=np.intp, count=int(lengths.sum()))
+    return point_idx, np.repeat(np.arange(len(nodes)), lengths)
 
 
 def _pad(point_idx: np.ndarray, node_idx: np.ndarray, n_points: int) -> Neighbours:

@@ -86,7 +86,10 @@ def check_mls_derivatives(weight: str, support: str, n_points: int = 200, step: 
 def check_neighbours(support: str) -> Check:
     """k-d tree neighbour lists equal the all-pairs search, with node-dependent radii."""
     nodes, _, radii = irregular_cloud()
-    radii = radii * np.random.default_rng(3).uniform(0.7, 1.3, radii.shape)
+    rng = np.random.default_rng(3)
+    radii = radii * rng.uniform(0.7, 1.3, radii.shape)
+    if support == "rectangular":  # elongated supports too, aspect ratios from 1/8 to 8
+        radii = np.column_stack([radii, radii]) * 2.0 ** rng.uniform(-1.5, 1.5, (len(radii), 2))
     pts = np.random.default_rng(13).uniform(-0.1, 1.1, (500, 2))
     fast = find_neighbours(pts, nodes, radii, support)
     slow = find_neighbours_brute_force(pts, nodes, radii, support)
