@@ -88,3 +88,67 @@ def run_ladder(sizes=tuple(LADDER), **kwargs) -> list[dict]:
 def _grid_for(n_nodes: int) -> tuple[int, int]:
     ny = max(2, int(round(np.sqrt(n_nodes / 2.0))))
     return max(2, int(round(n_nodes / ny))), ny
+
+
+def bench_cutting(settings: dict | None = None, reference: bool = True) -> dict:
+    """One cutting case: set-up and solution phases, solve equivalents, peak memory, and the forces
+    next to those of the plain full-Newton reference path (refactorise every iteration)."""
+    from .cutting.config import make_case
+    from .cutting.model import build_model
+    from .cutting.simulation import simulate
+    from .solver import factorize
+
+    case = make_case(**(settings or {}))
+    t0 = time.perf_counter()
+    model = build_model(case)
+    t_setup = time.perf_counter() - t0
+    result = simulate(model)
+    wall = time.perf_counter() - t0
+    peak_mb = _peak_mb()
+    # the unit of cost: one factorisation and solve of this case's own initial stiffness
+    b = np.ones(model.region.n_dof)
+    unit = []
+    for _ in range(3):
+        t = time.perf_counter()
+        factorize(model.stiffness_intact, "auto", model.region.symmetric).solve(b)
+        unit.append(time.perf_counter() - t)
+    unit_s = float(np.median(unit))
+    c = result.counters
+    out = {
+        "settings": settings or {}, "nodes": model.region.n_nodes, "dofs": model.region.n_dof,
+        "integration_points": model.region.n_points, "increments": c.increments,
+        "newton_iterations": c.newton_iterations, "cutbacks": c.cutbacks, "factorizations": c.factorizations,
+        "back_substitutions": c.back_substitutions, "failure_loops": c.failure_loops,
+        "setup_s": t_setup, "setup_phases_s": dict(model.timings), "solution_phases_s": dict(c.times),
+        "wall_s": wall, "solve_equivalent_s": unit_s, "solve_equivalents": wall / unit_s,
+        "peak_memory_mb": peak_mb, "chip_complete": result.chip_complete,
+        "cutting_force": result.cutting_force, "thrust_force": result.thrust_force,
+        "peak_cutting_force": result.peak_cutting_force, "peak_thrust_force": result.peak_thrust_force,
+    }
+    if reference:
+        t = time.perf_counter()
+        ref = simulate(model, reference=True)
+        out["reference"] = {"wall_s": time.perf_counter() - t, "factorizations": ref.counters.factorizations,
+                            "cutting_force": ref.cutting_force, "thrust_force": ref.thrust_force,
+                            "chip_complete": ref.chip_complete}
+        out["cutting_force_difference_pct"] = 100.0 * (result.cutting_force - ref.cutting_force) / ref.cutting_force
+        out["thrust_force_difference_pct"] = (100.0 * (result.thrust_force - ref.thrust_force) / abs(ref.thrust_force)
+                                              if ref.thrust_force else 0.0)
+    return out
+
+
+def _cutting_child(queue, settings, reference):
+    try:
+        queue.put(bench_cutting(settings, reference))
+    except BaseException as err:
+        queue.put({"error": f"{type(err).__name__}: {err}"})
+
+
+def run_cutting_isolated(settings: dict | None = None, reference: bool = True) -> dict:
+    ctx = mp.get_context("spawn")
+    queue = ctx.Queue()
+    proc = ctx.Process(target=_cutting_child, args=(queue, settings, reference))
+    proc.start()
+    result = queue.get()
+    proc.join()
+    return result

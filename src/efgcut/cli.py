@@ -7,9 +7,7 @@ CLI prints its message and exits with status 2, without a traceback.
 from __future__ import annotations
 
 import json
-import os
 import sys
-import tempfile
 from pathlib import Path
 from typing import Optional
 
@@ -19,26 +17,12 @@ from rich.table import Table
 
 from . import __version__
 from .errors import EfgcutError
+from .io.atomic import write_json_atomic
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
                   help="efgcut: Element-Free Galerkin simulation of orthogonal cutting of fibre composites.")
 console = Console()
 err_console = Console(stderr=True)
-
-
-def write_json_atomic(path: Path, data: dict) -> None:
-    """Write JSON to a temporary file beside path, then rename: never a half-written file."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w") as fh:
-            json.dump(data, fh, indent=2, default=float)
-            fh.write("\n")
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def _fmt(v) -> str:
@@ -79,32 +63,69 @@ def verify(json_file: Optional[Path] = typer.Option(None, "--json", help="Also w
 
 @app.command()
 def bench(json_file: Optional[Path] = typer.Option(None, "--json", help="Also write the figures to this JSON file."),
-          nodes: str = typer.Option("2016,9288,39903", help="Comma-separated node counts."),
-          dmax: float = typer.Option(2.0, "--dmax", help="Support size factor d_max."),
-          weight: str = typer.Option("cubic", help="Weight function: cubic or quartic."),
-          integration: str = typer.Option("consistent", help="consistent, gauss, smoothed or vci."),
-          backends: str = typer.Option("pardiso,superlu", help="Sparse solvers to time, comma-separated.")) -> None:
-    """Time each phase of the EFG core (neighbours, shape functions, stiffness, solve) and peak memory."""
-    from .bench import run_ladder
+          ladder: bool = typer.Option(False, "--ladder", help="Cutting cases at --nodes instead of the default case only."),
+          core: bool = typer.Option(False, "--core", help="Benchmark the EFG core (plate problem) at --nodes instead."),
+          nodes: str = typer.Option("2016,9288,39903", help="Comma-separated node counts for --ladder and --core."),
+          fibre_angle: float = typer.Option(45.0, "--fibre-angle", help="Fibre angle of the cutting cases."),
+          reference: bool = typer.Option(True, "--reference/--no-reference", help="Also run the plain full-Newton path."),
+          dmax: float = typer.Option(2.0, "--dmax", help="d_max of the core benchmark."),
+          weight: str = typer.Option("cubic", help="Weight function of the core benchmark."),
+          integration: str = typer.Option("consistent", help="Integration rule of the core benchmark."),
+          backends: str = typer.Option("pardiso,superlu", help="Solvers timed by the core benchmark.")) -> None:
+    """Time the default cutting case phase by phase (or a node ladder, or the EFG core) with peak memory."""
+    from .bench import run_cutting_isolated, run_ladder
 
     sizes = _int_list(nodes, "--nodes")
     rows = []
-    for n in sizes:
-        with console.status(f"benchmarking about {n} nodes ..."):
-            r = run_ladder((n,), d_max=dmax, weight=weight, integration=integration,
-                           backends=tuple(b.strip() for b in backends.split(",") if b.strip()))[0]
-        if "error" in r:
-            raise EfgcutError(r["error"])
-        rows.append(r)
-        solves = ", ".join(f"{k} {v:.3f} s" for k, v in r["solve_s"].items())
-        console.print(
-            f"{r['nodes']:>6} nodes {r['dofs']:>6} dofs | neighbours {r['neighbours_s']:.3f} s | shape functions "
-            f"{r['shape_functions_s']:.3f} s | region {r['region_total_s']:.3f} s | stiffness {r['stiffness_s']:.3f} s | "
-            f"BCs {r['boundary_conditions_s']:.3f} s | factor+solve: {solves} | peak {r.get('peak_memory_mb', 0):.0f} MB"
-        )
+    if core:
+        for n in sizes:
+            with console.status(f"benchmarking the core at about {n} nodes ..."):
+                r = run_ladder((n,), d_max=dmax, weight=weight, integration=integration,
+                               backends=tuple(b.strip() for b in backends.split(",") if b.strip()))[0]
+            if "error" in r:
+                raise EfgcutError(r["error"])
+            rows.append(r)
+            solves = ", ".join(f"{k} {v:.3f} s" for k, v in r["solve_s"].items())
+            console.print(
+                f"{r['nodes']:>6} nodes {r['dofs']:>6} dofs | neighbours {r['neighbours_s']:.3f} s | shape functions "
+                f"{r['shape_functions_s']:.3f} s | region {r['region_total_s']:.3f} s | stiffness {r['stiffness_s']:.3f} s | "
+                f"BCs {r['boundary_conditions_s']:.3f} s | factor+solve: {solves} | peak {r.get('peak_memory_mb', 0):.0f} MB")
+    else:
+        cases = [{"nodes": n, "fibre_angle_deg": fibre_angle} for n in sizes] if ladder else [{"fibre_angle_deg": fibre_angle}]
+        for settings in cases:
+            with console.status(f"benchmarking the cutting case {settings} ..."):
+                r = run_cutting_isolated(settings, reference)
+            if "error" in r:
+                raise EfgcutError(r["error"])
+            rows.append(r)
+            _print_cutting_bench(r)
     if json_file:
         write_json_atomic(json_file, {"efgcut_version": __version__, "cases": rows})
         console.print(f"wrote {json_file}")
+
+
+def _print_cutting_bench(r: dict) -> None:
+    t = Table(title=f"cutting case {r['settings'] or 'default'}: {r['nodes']} nodes, {r['dofs']} DOFs")
+    t.add_column("quantity")
+    t.add_column("value", justify="right")
+    rows = [("increments / Newton iterations / cutbacks", f"{r['increments']} / {r['newton_iterations']} / {r['cutbacks']}"),
+            ("factorisations / back-substitutions / failure loops", f"{r['factorizations']} / {r['back_substitutions']} / {r['failure_loops']}"),
+            ("set-up", f"{r['setup_s']:.2f} s")]
+    rows += [(f"  set-up: {k}", f"{v:.3f} s") for k, v in r["setup_phases_s"].items()]
+    rows += [(f"  solution: {k}", f"{v:.3f} s") for k, v in r["solution_phases_s"].items()]
+    rows += [("wall time (set-up + solution)", f"{r['wall_s']:.2f} s"),
+             ("one factorisation + solve of the initial stiffness", f"{r['solve_equivalent_s']:.3f} s"),
+             ("solve equivalents", f"{r['solve_equivalents']:.1f}"),
+             ("peak memory", f"{r['peak_memory_mb']:.0f} MB"),
+             ("Fc / Ft at chip (N/mm)", f"{r['cutting_force']:.3f} / {r['thrust_force']:.3f}")]
+    if "reference" in r:
+        ref = r["reference"]
+        rows += [("reference path Fc / Ft (N/mm)", f"{ref['cutting_force']:.3f} / {ref['thrust_force']:.3f}"),
+                 ("difference Fc / Ft", f"{r['cutting_force_difference_pct']:+.3f} % / {r['thrust_force_difference_pct']:+.3f} %"),
+                 ("reference wall / factorisations", f"{ref['wall_s']:.1f} s / {ref['factorizations']}")]
+    for row in rows:
+        t.add_row(*row)
+    console.print(t)
 
 
 @app.command()
