@@ -174,3 +174,21 @@ def test_config_file_sets_values(tmp_path):
     assert res.returncode == 0, res.stderr
     inputs = json.loads((out / "summary.json").read_text())["inputs"]
     assert inputs["fibre_angle_deg"] == 90 and inputs["nodes"] == 1200 and inputs["rake_deg"] == 10
+
+
+def test_damage_may_fill_couplings_that_cancel_in_the_intact_stiffness():
+    """At theta 90 some stiffness couplings vanish exactly by symmetry; degrading one side of a
+    symmetric pair brings them back, and they must fit the fixed sparsity pattern."""
+    m = build_model(make_case(nodes=1200, fibre_angle_deg=90.0, rake_deg=10.0))
+    ip = m.region.points
+    pts = np.flatnonzero((ip[:, 1] > m.workpiece.y_cut) & (ip[:, 0] > m.workpiece.x_tip + 0.02) & (ip[:, 0] < m.workpiece.x_tip + 0.05))
+    old = np.zeros(len(pts), np.int64)
+    K = sim._update_stiffness(m, m.stiffness_intact, pts, old, old | SHEAR)
+    K2 = sim._update_stiffness(m, K, pts[::2], old[::2] | SHEAR, old[::2] | SHEAR | TRANSVERSE | LONGITUDINAL)
+    assert K2.nnz == m.pattern.nnz
+    # contact blocks couple x and y of every node pair in a contact point's support
+    from efgcut.solver import PatternSolver
+
+    G = np.zeros((m.n_slaves, 2, 2))
+    G[:] = [[1e3, 2e2], [-3e2, 5e2]]
+    sim._Equilibrium(m, K2, sim.Counters(), patterns=PatternSolver(m.pattern), base_tangent=G)

@@ -94,8 +94,13 @@ def build_model(case: CuttingCase) -> CuttingModel:
     slave_rows = vector_operator(sf.sparse())
     # One sparsity pattern for every tangent of the run: the stiffness plus every coupling that a
     # contact point can add (the nodes of its support), so factorisations share one analysis.
-    absN = abs(slave_rows)
-    pattern = FixedPattern(abs(K) + absN.T @ absN)
+    # Built from absolute values: a coupling that cancels exactly in the intact stiffness (by
+    # symmetry, e.g. at theta = 0 or 90) reappears once damage breaks the symmetry.
+    # A contact block couples both components of every node pair in the point's support.
+    nodal = abs(region.grad_x) + abs(region.grad_y) + abs(region.phi)
+    phi_s = abs(sf.sparse())
+    coupled = sp.kron((nodal.T @ nodal + phi_s.T @ phi_s).tocsr(), np.ones((2, 2)), format="csr")
+    pattern = FixedPattern(coupled + abs(K))
     K = pattern.matrix(pattern.data_of(K))
     # A collocation point carries the traction of a surface patch of about the local spacing h:
     # f = (c E / h) g h, so alpha_n = c E1 (N/mm per mm of penetration, per unit thickness).
