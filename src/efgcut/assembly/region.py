@@ -151,9 +151,11 @@ def build_region(
     order: int = 2,
     edge_gauss: int = 2,
     min_rcond: float = DEFAULT_MIN_RCOND,
+    support_margin: float = 1.0,
 ) -> Region:
     """Precompute the EFG discretisation of nodes on background cells.
 
+    support_margin scales every support (see support_radii).
     integration (order x order Gauss points or sub-cells per cell; docs/integration.md compares them):
     - 'consistent' (default): Gauss points whose gradients are shifted cell by cell so that the
       divergence theorem holds discretely; passes the patch test to round-off on any nodes,
@@ -172,7 +174,7 @@ def build_region(
         raise SettingError("nodes", f"{len(nodes)} node(s) given", "use at least 3 nodes not on one line")
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
-    radii = support_radii(nodes, cells, d_max, support)
+    radii = support_radii(nodes, cells, d_max, support, support_margin)
     # Smoothing domains: sub-cells for 'smoothed', whole cells for 'consistent'; the boundary rule
     # lives on the same edges so that loads and the consistency condition share their points.
     mesh = subdivide(cells, order if integration == "smoothed" else 1)

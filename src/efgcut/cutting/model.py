@@ -62,7 +62,11 @@ def build_model(case: CuttingCase) -> CuttingModel:
     t0 = time.perf_counter()
     wp = build_workpiece(case)
     timings["geometry"] = time.perf_counter() - t0
-    region = build_region(wp.nodes, wp.cells, case.d_max, case.weight, case.support, case.integration, case.quadrature_order)
+    # On this cell-centred cloud the neighbours of a node sit exactly one spacing away: a 5 %
+    # margin keeps them inside the support at d_max = 1, where the weights would vanish and A(x)
+    # at a node would be singular; d_max 1, 1.5 and 2 then all run (MODEL.md 3).
+    region = build_region(wp.nodes, wp.cells, case.d_max, case.weight, case.support, case.integration,
+                          case.quadrature_order, support_margin=1.05)
     timings.update({f"region_{k}": v for k, v in region.timings.items()})
     t = time.perf_counter()
     base = OrthotropicMaterial(case.E1, case.E2, case.nu12, case.G12, name="UD-GFRP")
