@@ -193,32 +193,31 @@ def build_region(
         finally:
             timings["shape_functions"] = timings.get("shape_functions", 0.0) + time.perf_counter() - t1
 
-    if integration == "smoothed":
+    def smoothed_gradients():
+        """Boundary integrals (1/A) * int Phi n over every cell or sub-cell of `mesh`, and Phi at
+        the boundary points, which are a subset of the same edge points."""
         ep = edge_points(mesh, np.arange(len(mesh.edges)), edge_gauss)
         phi_edges = evaluate(ep.points, False).sparse()
         t = time.perf_counter()
         sx, sy = smoothing_operators(mesh, ep, edge_gauss)
-        grad_x, grad_y = (sx @ phi_edges).tocsr(), (sy @ phi_edges).tocsr()
         rows = (mesh.boundary_edges[:, None] * edge_gauss + np.arange(edge_gauss)).ravel()
-        phi_boundary = phi_edges[rows]
+        out = (sx @ phi_edges).tocsr(), (sy @ phi_edges).tocsr(), phi_edges[rows]
+        timings["smoothing"] = time.perf_counter() - t
+        return out
+
+    if integration == "smoothed":
+        grad_x, grad_y, phi_boundary = smoothed_gradients()
         points, weights = mesh.centroids, mesh.areas
         phi = evaluate(points, False).sparse()
-        timings["smoothing"] = time.perf_counter() - t
     else:
         gp = gauss_points(cells, order)
         sf = evaluate(gp.points, True)
         points, weights = gp.points, gp.weights
         phi, grad_x, grad_y = sf.sparse("phi"), sf.sparse("dphi_dx"), sf.sparse("dphi_dy")
         if integration == "consistent":
-            ep = edge_points(mesh, np.arange(len(mesh.edges)), edge_gauss)
-            phi_edges = evaluate(ep.points, False).sparse()
-            t = time.perf_counter()
-            sx, sy = smoothing_operators(mesh, ep, edge_gauss)
-            rows = (mesh.boundary_edges[:, None] * edge_gauss + np.arange(edge_gauss)).ravel()
-            phi_boundary = phi_edges[rows]
-            grad_x = cell_consistent_gradient(grad_x, (sx @ phi_edges).tocsr(), gp.cell, weights, len(mesh.quads))
-            grad_y = cell_consistent_gradient(grad_y, (sy @ phi_edges).tocsr(), gp.cell, weights, len(mesh.quads))
-            timings["smoothing"] = time.perf_counter() - t
+            mean_x, mean_y, phi_boundary = smoothed_gradients()
+            grad_x = cell_consistent_gradient(grad_x, mean_x, gp.cell, weights, len(mesh.quads))
+            grad_y = cell_consistent_gradient(grad_y, mean_y, gp.cell, weights, len(mesh.quads))
         else:
             phi_boundary = evaluate(bq.points, False).sparse()
     t = time.perf_counter()

@@ -160,12 +160,6 @@ class CuttingCase(BaseModel):
                 float(np.interp(t, self.strength_theta_deg, self.shear_strength)))
 
 
-#: CLI option name -> CuttingCase field, for messages that name what the user typed.
-OPTION_NAMES = {"rake": "rake_deg", "fibre-angle": "fibre_angle_deg", "depth": "depth_mm", "clearance": "clearance_deg",
-                "edge-radius": "edge_radius_mm", "friction": "friction", "dmax": "d_max", "weight": "weight",
-                "nodes": "nodes"}
-
-
 def make_case(**settings) -> CuttingCase:
     """CuttingCase from keyword settings, turning validation errors into SettingError messages."""
     try:
