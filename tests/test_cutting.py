@@ -192,3 +192,20 @@ def test_damage_may_fill_couplings_that_cancel_in_the_intact_stiffness():
     G = np.zeros((m.n_slaves, 2, 2))
     G[:] = [[1e3, 2e2], [-3e2, 5e2]]
     sim._Equilibrium(m, K2, sim.Counters(), patterns=PatternSolver(m.pattern), base_tangent=G)
+
+
+def test_increment_never_shrinks_below_the_minimum(monkeypatch):
+    model = build_model(make_case(**COARSE, max_cutbacks=100, min_increment_mm=0.0001))
+    original = sim._Equilibrium.solve
+    tried = []
+
+    def fails_after_start(self, base, u0, advance):
+        tried.append(advance - base.advance)
+        if base.advance > 0:
+            raise sim.NewtonFailure("forced divergence")
+        return original(self, base, u0, advance)
+
+    monkeypatch.setattr(sim._Equilibrium, "solve", fails_after_start)
+    with pytest.raises(sim.ConvergenceError, match="min_increment_mm"):
+        sim.simulate(model)
+    assert min(tried) >= 0.0001 * (1 - 1e-9)

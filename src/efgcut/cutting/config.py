@@ -80,6 +80,7 @@ class CuttingCase(BaseModel):
     max_newton_iterations: int = 30
     newton_rtol: float = Field(1e-7, description="residual tolerance relative to the contact force")
     max_cutbacks: int = Field(8, description="how many times an increment may be halved in a row")
+    min_increment_mm: Optional[float] = Field(None, description="smallest advance increment; default increment_mm / 1024")
     growth_factor: float = Field(1.5, description="increment growth after a converged increment")
     max_failure_loops: int = Field(200, description="re-equilibrations at one advance after stiffness changes")
     linear_solver: Literal["auto", "pardiso", "cholmod", "superlu", "scipy"] = "auto"
@@ -134,6 +135,8 @@ class CuttingCase(BaseModel):
             bad("dmax", f"d_max {self.d_max} must be > 0", "use 1 to 2 (default 1.5)")
         if not self.increment_mm > 0 or not self.max_advance_mm > self.increment_mm:
             bad("increment_mm", "need 0 < increment_mm < max_advance_mm", "use e.g. 0.0005 and 0.6")
+        if self.min_increment_mm is not None and not 0 < self.min_increment_mm <= self.increment_mm:
+            bad("min_increment_mm", "must be > 0 and <= increment_mm", "leave it unset (increment_mm / 1024)")
         if self.max_cutbacks < 0 or self.max_newton_iterations < 1:
             bad("max_cutbacks", "max_cutbacks must be >= 0 and max_newton_iterations >= 1", "use the defaults 8 and 30")
         if not 1.0 < self.grading <= 2.0:
@@ -142,6 +145,10 @@ class CuttingCase(BaseModel):
             if not getattr(self, name) > 0:
                 bad(name, "must be > 0", "use the default")
         return self
+
+    @property
+    def min_increment(self) -> float:
+        return self.min_increment_mm if self.min_increment_mm is not None else self.increment_mm / 1024.0
 
     @property
     def plane_spacing(self) -> float:

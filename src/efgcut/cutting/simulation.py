@@ -222,10 +222,11 @@ def simulate(model: CuttingModel, progress: Callable[[State, dict], None] | None
             counters.cutbacks += 1
             cutbacks_in_row += 1
             emit(f"# cutback at advance {target:.6f} mm: {why}; increment {step:.3g} -> {step / 2:.3g} mm")
-            if cutbacks_in_row > case.max_cutbacks:
+            if cutbacks_in_row > case.max_cutbacks or step * 0.5 < case.min_increment * (1 - 1e-12):
                 raise ConvergenceError(
-                    f"the solution did not converge at tool advance {target:.6g} mm after {case.max_cutbacks} cutbacks "
-                    f"(last: {why}). Fix: raise max_newton_iterations (now {case.max_newton_iterations}) or "
+                    f"the solution did not converge at tool advance {target:.6g} mm after {cutbacks_in_row - 1} cutback(s) "
+                    f"(increment {step:.3g} mm; limits: max_cutbacks {case.max_cutbacks}, min_increment_mm "
+                    f"{case.min_increment:.3g}; last: {why}). Fix: raise max_newton_iterations (now {case.max_newton_iterations}) or "
                     f"max_cutbacks (now {case.max_cutbacks}), lower increment_mm (now {case.increment_mm}), or lower "
                     f"contact_penalty (now {case.contact_penalty})") from None
             step *= 0.5
