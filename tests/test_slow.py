@@ -1,0 +1,31 @@
+"""Studies at the default discretisation: run with `python -m pytest -m slow` (about a minute)."""
+
+import pytest
+
+from efgcut.cutting.config import make_case
+from efgcut.cutting.model import build_model
+from efgcut.cutting.simulation import simulate
+
+pytestmark = pytest.mark.slow
+
+
+@pytest.fixture(scope="module")
+def forces_by_theta():
+    out = {}
+    for theta in (15.0, 45.0, 90.0):
+        r = simulate(build_model(make_case(fibre_angle_deg=theta)))
+        assert r.chip_complete
+        out[theta] = r.peak_cutting_force
+    return out
+
+
+def test_default_case_trend_matches_the_seed(forces_by_theta):
+    """The seed's trend at rake 5: the cutting force is lowest near 15 deg and grows towards 90."""
+    f = forces_by_theta
+    assert f[15.0] < f[45.0] < f[90.0]
+
+
+@pytest.mark.parametrize("d_max", [1.0, 2.0])
+def test_seed_d_max_range_runs_on_the_default_cloud(d_max):
+    r = simulate(build_model(make_case(d_max=d_max, fibre_angle_deg=45.0)))
+    assert r.chip_complete and r.peak_cutting_force > 0
