@@ -188,8 +188,12 @@ def _as_setting_error(err: ValidationError) -> EfgcutError:
     return SettingError(key, f"{first['msg']} (got {first.get('input')!r})", "see `efgcut run --help` for valid values")
 
 
-def load_config(path: Path) -> dict:
-    """Read settings from a TOML file (flat keys as in CuttingCase, or under a [case] table)."""
+def load_config(path: Path, extra_tables: tuple[str, ...] = ()) -> dict:
+    """Read settings from a TOML file (flat keys as in CuttingCase, or under a [case] table).
+
+    Tables named in extra_tables (e.g. 'sweep') are not settings: they are returned under their
+    own key, unchecked, for the caller to interpret.
+    """
     path = Path(path)
     try:
         text = path.read_text()
@@ -199,10 +203,11 @@ def load_config(path: Path) -> dict:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
         raise EfgcutError(f"config file {path} does not parse: {err}. Fix the TOML syntax at that line.") from None
+    extras = {name: data.pop(name) for name in extra_tables if name in data}
     if "case" in data and isinstance(data["case"], dict):
         data = {**{k: v for k, v in data.items() if k != "case"}, **data["case"]}
     unknown = sorted(set(data) - set(CuttingCase.model_fields))
     if unknown:
         raise EfgcutError(f"config file {path}: unknown key(s) {', '.join(unknown)}. "
                           f"Valid keys: {', '.join(sorted(CuttingCase.model_fields))}.")
-    return data
+    return {**data, **extras}

@@ -5,7 +5,6 @@ from __future__ import annotations
 import hashlib
 import itertools
 import json
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -77,9 +76,8 @@ class Sweep:
 
 def case_id(settings: dict) -> str:
     """A stable folder name: readable swept values plus a hash of every setting."""
-    blob = json.dumps(make_case(**settings).model_dump(mode="json"), sort_keys=True)
-    digest = hashlib.sha1(blob.encode()).hexdigest()[:10]
     c = make_case(**settings)
+    digest = hashlib.sha1(json.dumps(c.model_dump(mode="json"), sort_keys=True).encode()).hexdigest()[:10]
     return f"rake{c.rake_deg:g}-theta{c.fibre_angle_deg:g}-{digest}"
 
 
@@ -103,13 +101,11 @@ def build_sweep(study: str | None, axes_text: dict[str, str], config: Path | Non
 
 
 def _from_toml(path: Path) -> tuple[dict, dict]:
-    try:
-        data = tomllib.loads(Path(path).read_text())
-    except OSError as err:
-        raise EfgcutError(f"config file {path}: cannot be read ({err.strerror})") from None
-    except tomllib.TOMLDecodeError as err:
-        raise EfgcutError(f"config file {path} does not parse: {err}. Fix the TOML syntax at that line.") from None
-    sweep = data.pop("sweep", {}) or {}
+    """Base settings and the [sweep] table's axes of a sweep config file."""
+    from ..cutting.config import load_config
+
+    base = load_config(path, extra_tables=("sweep",))
+    sweep = base.pop("sweep", {}) or {}
     if not isinstance(sweep, dict):
         raise EfgcutError(f"config file {path}: [sweep] must be a table of setting = [values]")
     axes = {}
@@ -118,15 +114,4 @@ def _from_toml(path: Path) -> tuple[dict, dict]:
         if not isinstance(values, list) or not values:
             raise EfgcutError(f"config file {path}: sweep axis {key!r} must be a non-empty list, got {values!r}")
         axes[k] = values
-    base = _flatten(data)
-    unknown = sorted(set(base) - set(CuttingCase.model_fields))
-    if unknown:
-        raise EfgcutError(f"config file {path}: unknown key(s) {', '.join(unknown)}. "
-                          f"Valid keys: {', '.join(sorted(CuttingCase.model_fields))}.")
     return base, axes
-
-
-def _flatten(data: dict) -> dict:
-    if "case" in data and isinstance(data["case"], dict):
-        return {**{k: v for k, v in data.items() if k != "case"}, **data["case"]}
-    return data
