@@ -31,13 +31,31 @@ def test_coarse_case_completes_a_chip(coarse_model):
     assert (((m & (SHEAR | LONGITUDINAL)) > 0) & coarse_model.top_points).any()
 
 
-def test_reference_full_newton_path_agrees(coarse_model):
-    """Refactorising the full tangent every iteration gives the same forces as the low-rank path."""
-    fast = sim.simulate(coarse_model)
-    ref = sim.simulate(coarse_model, reference=True)
+@pytest.mark.parametrize("theta, advance", [(90.0, 0.6), (0.0, 0.002)])
+def test_reference_full_newton_path_agrees(theta, advance):
+    """Refactorising the full tangent every iteration gives the same forces as the low-rank path
+    (theta 0: many failure checks, absorbed as damage updates; its first 2 um)."""
+    model = build_model(make_case(**{**COARSE, "fibre_angle_deg": theta, "max_advance_mm": advance}))
+    fast = sim.simulate(model)
+    ref = sim.simulate(model, reference=True)
+    assert theta != 0.0 or fast.counters.damage_updates > 0
     assert ref.chip_complete == fast.chip_complete
     assert ref.cutting_force == pytest.approx(fast.cutting_force, rel=5e-3)
     assert ref.thrust_force == pytest.approx(fast.thrust_force, rel=5e-3, abs=1e-3)
+
+
+def test_damage_as_low_rank_update_gives_the_refactorised_forces():
+    """Failure checks absorbed by the Woodbury update give the forces of refactorising after each."""
+    # theta 0: the shear failure spreads over ~60 re-equilibrations at 1,200 nodes
+    fast = sim.simulate(build_model(make_case(nodes=1200, fibre_angle_deg=0.0)))
+    assert fast.chip_complete
+    assert fast.counters.damage_updates > 0.8 * fast.counters.failure_loops
+    assert fast.counters.factorizations < 0.2 * fast.counters.failure_loops
+    every = sim.simulate(build_model(make_case(nodes=1200, fibre_angle_deg=0.0, damage_update_rank=0)))
+    assert every.counters.damage_updates == 0
+    assert every.cutting_force == pytest.approx(fast.cutting_force, rel=1e-6)
+    assert every.peak_thrust_force == pytest.approx(fast.peak_thrust_force, rel=1e-6)
+    assert every.advance_at_chip == pytest.approx(fast.advance_at_chip)
 
 
 def test_full_tangent_matches_finite_differences_with_degradation_and_contact(coarse_model):

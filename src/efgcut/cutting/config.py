@@ -84,6 +84,9 @@ class CuttingCase(BaseModel):
     growth_factor: float = Field(1.5, description="increment growth after a converged increment")
     max_failure_loops: int = Field(200, description="re-equilibrations at one advance after stiffness changes")
     linear_solver: Literal["auto", "pardiso", "cholmod", "superlu", "scipy"] = "auto"
+    damage_update_rank: int = Field(
+        300, description="damage terms (<= 3 per failed point) absorbed as a low-rank update of the last "
+                         "factorisation before refactorising; 0 = refactorise after every failure check")
     output_every: int = Field(5, description="write a ParaView snapshot every this many increments")
 
     @model_validator(mode="after")
@@ -137,6 +140,9 @@ class CuttingCase(BaseModel):
             bad("increment_mm", "need 0 < increment_mm < max_advance_mm", "use e.g. 0.0005 and 0.6")
         if self.min_increment_mm is not None and not 0 < self.min_increment_mm <= self.increment_mm:
             bad("min_increment_mm", "must be > 0 and <= increment_mm", "leave it unset (increment_mm / 1024)")
+        if self.damage_update_rank < 0:
+            bad("damage_update_rank", f"damage_update_rank {self.damage_update_rank} must be >= 0",
+                "use the default 300, or 0 to refactorise after every failure check")
         if self.max_cutbacks < 0 or self.max_newton_iterations < 1:
             bad("max_cutbacks", "max_cutbacks must be >= 0 and max_newton_iterations >= 1", "use the defaults 8 and 30")
         if not 1.0 < self.grading <= 2.0:

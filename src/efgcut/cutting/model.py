@@ -22,6 +22,7 @@ from .geometry import Workpiece, build_workpiece
 from .tool import RigidTool
 
 SLAVE_KINDS = ("step face", "top surface", "machined surface")
+MIN_SUPPORT_SPACINGS = 1.05
 
 
 @dataclass(frozen=True)
@@ -62,11 +63,13 @@ def build_model(case: CuttingCase) -> CuttingModel:
     t0 = time.perf_counter()
     wp = build_workpiece(case)
     timings["geometry"] = time.perf_counter() - t0
-    # On this cell-centred cloud the neighbours of a node sit exactly one spacing away: a 5 %
-    # margin keeps them inside the support at d_max = 1, where the weights would vanish and A(x)
-    # at a node would be singular; d_max 1, 1.5 and 2 then all run (MODEL.md 3).
+    # On this cell-centred cloud the neighbours of a node sit exactly one spacing away: at d_max = 1
+    # their weights would vanish and A(x) at a node would be singular, so supports are at least
+    # 1.05 spacings (MODEL.md 3). Larger d_max keep their size: a margin there only adds nodes with
+    # near-zero weight at the support's edge, which widens the stiffness (2.35 M against 1.43 M
+    # non-zeros at the default) and makes every factorisation 2.5 x slower.
     region = build_region(wp.nodes, wp.cells, case.d_max, case.weight, case.support, case.integration,
-                          case.quadrature_order, support_margin=1.05)
+                          case.quadrature_order, support_margin=max(1.0, MIN_SUPPORT_SPACINGS / case.d_max))
     timings.update({f"region_{k}": v for k, v in region.timings.items()})
     t = time.perf_counter()
     base = OrthotropicMaterial(case.E1, case.E2, case.nu12, case.G12, name="UD-GFRP")

@@ -24,10 +24,16 @@ from ..contact import OPEN, SLIP, STICK, ContactResponse, contact_response, tang
 from ..errors import EfgcutError
 from ..material import LONGITUDINAL, SEPARATION, SHEAR, TRANSVERSE, max_stress_modes, primary_index
 from ..solver import PatternSolver, factorize
-from ..solver.lowrank import LowRankSolver
+from ..solver.lowrank import LowRankSolver, eigen_terms
 from .model import CuttingModel
 
 FAILURE_FLAGS = {"longitudinal": LONGITUDINAL, "transverse": TRANSVERSE, "shear": SHEAR, "separation": SEPARATION}
+
+
+# A failure check's damage terms go into the low-rank update only while they are few: each one costs
+# an extra right-hand side (~0.006 s at 9,300 nodes) against ~0.09 s for a numeric refactorisation,
+# and every later solve carries it; measured break-even about 14 columns (theta = 0, one thread).
+DAMAGE_UPDATE_MAX_NEW = 12
 
 
 class ConvergenceError(EfgcutError):
@@ -63,6 +69,7 @@ class Counters:
     factorizations: int = 0
     back_substitutions: int = 0  # solve calls on a factorisation (a multi-column solve counts once)
     failure_loops: int = 0
+    damage_updates: int = 0      # failure checks absorbed as low-rank updates (no factorisation)
     times: dict = field(default_factory=lambda: {"factorization": 0.0, "solve": 0.0, "contact": 0.0,
                                                  "failure": 0.0, "assembly": 0.0})
 
@@ -103,9 +110,23 @@ class _Equilibrium:
             N = model.slave_rows
             blocks = sp.block_diag(list(self.base), format="csr")
             data = data + model.pattern.data_of(N.T @ blocks @ N)
-        self.solver = LowRankSolver(patterns.factor(data), model.slave_rows)
+        self.solver = LowRankSolver(patterns.factor(data), model.slave_rows, model.case.damage_update_rank)
+        self.patterns = patterns
         counters.factorizations += 1
         counters.times["factorization"] += time.perf_counter() - t
+
+    def damaged(self, stiffness: sp.csr_matrix, change: "_StiffnessChange", base_tangent: np.ndarray) -> "_Equilibrium":
+        """The equilibrium for the stiffness after a failure check: the damage as a low-rank update
+        of this factorisation while its rank allows, else a new factorisation (with base_tangent)."""
+        solver = None if self.reference else self.solver.updated(change.U, change.V, change.g, DAMAGE_UPDATE_MAX_NEW)
+        if solver is None:
+            return _Equilibrium(self.model, stiffness, self.counters, self.reference,
+                                getattr(self, "patterns", None), base_tangent)
+        eq = object.__new__(_Equilibrium)
+        eq.__dict__.update(self.__dict__)
+        eq.K, eq.solver = stiffness, solver
+        self.counters.damage_updates += 1
+        return eq
 
     def contact(self, u: np.ndarray, base: State, advance: float) -> tuple[np.ndarray, ContactResponse]:
         m = self.model
@@ -279,9 +300,10 @@ def _increment(model: CuttingModel, base: State, eq: "_Equilibrium", K: sp.csr_m
             raise NewtonFailure(f"failure kept spreading after {case.max_failure_loops} re-equilibrations")
         if changed.size:
             t = time.perf_counter()
-            K = _update_stiffness(model, K, changed, modes[changed], new_modes[changed])
+            change = _stiffness_change(model, changed, modes[changed], new_modes[changed])
+            K = model.pattern.matrix(K.data + change.data)
             counters.times["assembly"] += time.perf_counter() - t
-            eq = _Equilibrium(model, K, counters, reference, patterns, resp.base_tangent(model.contact_law))
+            eq = eq.damaged(K, change, resp.base_tangent(model.contact_law))
         modes, plane_failed, onset = new_modes, new_plane, new_onset
         u, x, resp, it2, res = eq.solve(base, u, target)
         iters += it2
@@ -296,15 +318,33 @@ def _increment(model: CuttingModel, base: State, eq: "_Equilibrium", K: sp.csr_m
     return state, eq, K, iters, res, loops, chip
 
 
+@dataclass(frozen=True)
+class _StiffnessChange:
+    """The change of the elastic stiffness at some integration points: its entries on the fixed
+    pattern, and the same change as U diag(g) V^T for a low-rank update of a factorisation."""
+
+    data: np.ndarray
+    U: sp.csc_matrix
+    V: sp.csc_matrix
+    g: np.ndarray
+
+
+def _stiffness_change(model: CuttingModel, points: np.ndarray, old_modes, new_modes) -> _StiffnessChange:
+    region, deg = model.region, model.degradation
+    dD = model.material.stiffness(deg.factors(new_modes)) - model.material.stiffness(deg.factors(old_modes))
+    rows = (3 * points[:, None] + np.arange(3)).ravel()
+    B_test, B = region.test_strain_operator[rows], region.strain_operator[rows]
+    if region.symmetric:
+        B_test = B
+    dK = stiffness_from(B_test, B, region.weights[points], dD)
+    U, V, g = eigen_terms(B_test, B, region.weights[points], dD)
+    # stay on the fixed pattern: the factorisation's symbolic analysis is reused
+    return _StiffnessChange(model.pattern.data_of(dK), U, V, g)
+
+
 def _update_stiffness(model: CuttingModel, K: sp.csr_matrix, points: np.ndarray, old_modes, new_modes) -> sp.csr_matrix:
     """K plus the change of the elastic stiffness at the integration points whose damage changed."""
-    region, deg = model.region, model.degradation
-    D_old = model.material.stiffness(deg.factors(old_modes))
-    D_new = model.material.stiffness(deg.factors(new_modes))
-    rows = (3 * points[:, None] + np.arange(3)).ravel()
-    dK = stiffness_from(region.test_strain_operator[rows], region.strain_operator[rows], region.weights[points], D_new - D_old)
-    # stay on the fixed pattern: the factorisation's symbolic analysis is reused
-    return model.pattern.matrix(K.data + model.pattern.data_of(dK))
+    return model.pattern.matrix(K.data + _stiffness_change(model, points, old_modes, new_modes).data)
 
 
 def point_stresses(model: CuttingModel, u: np.ndarray, modes: np.ndarray) -> np.ndarray:
