@@ -85,6 +85,17 @@ def test_studies_presets_expand():
     assert len(build_sweep("dmax-weight", {"rake": "5"}, None).cases()) == 7 * 3 * 2
 
 
+def test_expected_cost_starts_the_long_cases_first():
+    from efgcut.studies.sweep import expected_cost
+
+    cases = build_sweep("paper-forces", {}, None).cases()
+    order = sorted(cases, key=lambda c: -expected_cost(c))
+    assert [c["fibre_angle_deg"] for c in order[:3]] == [0.0, 0.0, 0.0]
+    assert [c["fibre_angle_deg"] for c in order[3:6]] == [15.0, 15.0, 15.0]
+    assert expected_cost({"nodes": 40000, "fibre_angle_deg": 45}) > expected_cost({"nodes": 9288, "fibre_angle_deg": 45})
+    assert expected_cost({}) > 0
+
+
 def test_config_sweep_table(tmp_path):
     cfg = tmp_path / "s.toml"
     cfg.write_text("nodes = 1200\n[sweep]\nfibre_angle_deg = [15, 90]\nd_max = [1.5, 2.0]\n")

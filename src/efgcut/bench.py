@@ -119,6 +119,7 @@ def bench_cutting(settings: dict | None = None, reference: bool = True) -> dict:
         "integration_points": model.region.n_points, "increments": c.increments,
         "newton_iterations": c.newton_iterations, "cutbacks": c.cutbacks, "factorizations": c.factorizations,
         "back_substitutions": c.back_substitutions, "failure_loops": c.failure_loops,
+        "damage_updates": c.damage_updates,
         "setup_s": t_setup, "setup_phases_s": dict(model.timings), "solution_phases_s": dict(c.times),
         "wall_s": wall, "solve_equivalent_s": unit_s, "solve_equivalents": wall / unit_s,
         "peak_memory_mb": peak_mb, "chip_complete": result.chip_complete,
@@ -152,3 +153,23 @@ def run_cutting_isolated(settings: dict | None = None, reference: bool = True) -
     result = queue.get()
     proc.join()
     return result
+
+
+def bench_sweep(study: str = "paper-forces", jobs: int = 2) -> dict:
+    """A whole built-in sweep in a temporary folder: its wall time with `jobs` workers, the sum of
+    the cases' own wall times, and the slowest cases."""
+    import tempfile
+    from pathlib import Path
+
+    from .studies import build_sweep, run_sweep
+
+    sweep = build_sweep(study, {}, None)
+    with tempfile.TemporaryDirectory(prefix="efgcut-bench-sweep-") as tmp:
+        t = time.perf_counter()
+        rows = run_sweep(Path(tmp) / "sweep", sweep, jobs=jobs)
+        wall = time.perf_counter() - t
+    done = [r for r in rows if r.get("status") == "done"]
+    times = sorted(((float(r["wall_time_s"]), r["case_id"]) for r in done), reverse=True)
+    return {"study": study, "jobs": jobs, "cases": len(rows), "done": len(done), "wall_s": wall,
+            "sum_of_case_wall_s": sum(t for t, _ in times),
+            "slowest_cases": [{"case_id": cid, "wall_s": w} for w, cid in times[:5]]}

@@ -65,6 +65,8 @@ def verify(json_file: Optional[Path] = typer.Option(None, "--json", help="Also w
 def bench(json_file: Optional[Path] = typer.Option(None, "--json", help="Also write the figures to this JSON file."),
           ladder: bool = typer.Option(False, "--ladder", help="Cutting cases at --nodes instead of the default case only."),
           core: bool = typer.Option(False, "--core", help="Benchmark the EFG core (plate problem) at --nodes instead."),
+          sweep: Optional[str] = typer.Option(None, "--sweep", help="Time a whole built-in sweep instead, e.g. paper-forces."),
+          jobs: int = typer.Option(2, "--jobs", help="Worker processes of --sweep."),
           nodes: str = typer.Option("2016,9288,39903", help="Comma-separated node counts for --ladder and --core."),
           fibre_angle: float = typer.Option(45.0, "--fibre-angle", help="Fibre angle of the cutting cases."),
           reference: bool = typer.Option(True, "--reference/--no-reference", help="Also run the plain full-Newton path."),
@@ -77,7 +79,17 @@ def bench(json_file: Optional[Path] = typer.Option(None, "--json", help="Also wr
 
     sizes = _int_list(nodes, "--nodes")
     rows = []
-    if core:
+    if sweep:
+        from .bench import bench_sweep
+
+        with console.status(f"running the {sweep} sweep with {jobs} workers ..."):
+            r = bench_sweep(sweep, jobs)
+        rows.append(r)
+        slow = ", ".join(f"{c['case_id']} {c['wall_s']:.1f} s" for c in r["slowest_cases"])
+        console.print(f"sweep {r['study']}: {r['done']} of {r['cases']} cases done in {r['wall_s']:.1f} s wall with "
+                      f"{r['jobs']} workers (sum of the cases' own wall times {r['sum_of_case_wall_s']:.1f} s); "
+                      f"slowest: {slow}")
+    elif core:
         for n in sizes:
             with console.status(f"benchmarking the core at about {n} nodes ..."):
                 r = run_ladder((n,), d_max=dmax, weight=weight, integration=integration,
@@ -110,6 +122,7 @@ def _print_cutting_bench(r: dict) -> None:
     t.add_column("value", justify="right")
     rows = [("increments / Newton iterations / cutbacks", f"{r['increments']} / {r['newton_iterations']} / {r['cutbacks']}"),
             ("factorisations / back-substitutions / failure loops", f"{r['factorizations']} / {r['back_substitutions']} / {r['failure_loops']}"),
+            ("failure loops absorbed as low-rank damage updates", f"{r['damage_updates']}"),
             ("set-up", f"{r['setup_s']:.2f} s")]
     rows += [(f"  set-up: {k}", f"{v:.3f} s") for k, v in r["setup_phases_s"].items()]
     rows += [(f"  solution: {k}", f"{v:.3f} s") for k, v in r["solution_phases_s"].items()]

@@ -330,8 +330,8 @@ class _StiffnessChange:
 
 
 def _stiffness_change(model: CuttingModel, points: np.ndarray, old_modes, new_modes) -> _StiffnessChange:
-    region, deg = model.region, model.degradation
-    dD = model.material.stiffness(deg.factors(new_modes)) - model.material.stiffness(deg.factors(old_modes))
+    region = model.region
+    dD = point_stiffness(model, new_modes) - point_stiffness(model, old_modes)
     rows = (3 * points[:, None] + np.arange(3)).ravel()
     B_test, B = region.test_strain_operator[rows], region.strain_operator[rows]
     if region.symmetric:
@@ -347,11 +347,17 @@ def _update_stiffness(model: CuttingModel, K: sp.csr_matrix, points: np.ndarray,
     return model.pattern.matrix(K.data + _stiffness_change(model, points, old_modes, new_modes).data)
 
 
+def point_stiffness(model: CuttingModel, modes: np.ndarray) -> np.ndarray:
+    """(n, 3, 3) degraded stiffness in x-y axes for (n,) failure-mode flags: a look-up in the
+    stiffness of the 16 flag combinations (rotating one matrix per point costs more)."""
+    every = np.arange(2 * SEPARATION)
+    return model.material.stiffness(model.degradation.factors(every))[np.asarray(modes)]
+
+
 def point_stresses(model: CuttingModel, u: np.ndarray, modes: np.ndarray) -> np.ndarray:
     """(n_ip, 3) stresses in x-y axes with the current (degraded) stiffness."""
     eps = (model.region.strain_operator @ u).reshape(-1, 3)
-    D = model.material.stiffness(model.degradation.factors(modes))
-    return np.einsum("nij,nj->ni", D, eps)
+    return np.einsum("nij,nj->ni", point_stiffness(model, modes), eps)
 
 
 def _check_failure(model: CuttingModel, u: np.ndarray, advance: float, modes, plane_failed, onset):

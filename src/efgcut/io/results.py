@@ -37,6 +37,7 @@ def summary(result, wall_time_s: float) -> dict:
         "n_factorizations": c.factorizations,
         "n_back_substitutions": c.back_substitutions,
         "n_failure_loops": c.failure_loops,
+        "n_damage_updates": c.damage_updates,
         "phase_times_s": {**{f"setup_{k}": v for k, v in m.timings.items()}, **c.times},
         "wall_time_s": wall_time_s,
     }

@@ -57,16 +57,16 @@ class VtkWriter:
         self.entries: list[tuple[float, int, str]] = []
 
     def write(self, index: int, state) -> None:
-        from ..cutting.simulation import point_stresses
+        from ..cutting.simulation import point_stiffness, point_stresses
 
         m = self.model
         region = m.region
         vtk = self.folder / "vtk"
         modes = state.modes
-        D = m.material.stiffness(m.degradation.factors(modes))
+        D_nodes = point_stiffness(m, modes[self._node_ip])
         u_nodes = (self._node_disp @ state.u).reshape(-1, 2)
         eps_nodes = (self._node_strain @ state.u).reshape(-1, 3)
-        sig_nodes = np.einsum("nij,nj->ni", D[self._node_ip], eps_nodes)
+        sig_nodes = np.einsum("nij,nj->ni", D_nodes, eps_nodes)
         vertex = [("vertex", np.arange(region.n_nodes)[:, None])]
         work = meshio.Mesh(_points3(region.nodes), vertex, point_data={
             "displacement": _points3(u_nodes), "stress_xx": sig_nodes[:, 0], "stress_yy": sig_nodes[:, 1],

@@ -137,12 +137,11 @@ class LowRankSolver:
     def _extend_capacitance(self, pending: np.ndarray) -> None:
         R = self.rank
         Z = self._s.Zd[:, :R]
-        V = self.V
-        S = np.empty((R, R))
         d = self._done
+        S = np.empty((R, R))
         S[:d, :d] = self._S
-        S[:, d:] = V.T @ Z[:, d:]
-        S[d:, :d] = V[:, d:].T @ Z[:, :d]
+        S[:, d:] = _rows_times(self.V.T.tocsr(), Z[:, d:])
+        S[d:, :d] = _rows_times(self.V[:, d:].T.tocsr(), Z[:, :d])
         self._S, self._done = S, R
         self._lu = sla.lu_factor(np.eye(R) + self.g[:, None] * S, check_finite=False)
 
@@ -155,27 +154,42 @@ class LowRankSolver:
             return y
         s = self._s
         Zd = s.Zd[:, :R]
+        VT = self.V.T.tocsr()
         if idx.size == 0:
-            wd = sla.lu_solve(self._lu, self.g * (self.V.T @ y), check_finite=False)
+            wd = sla.lu_solve(self._lu, self.g * (VT @ y), check_finite=False)
             return y - Zd @ wd
-        Zc = s.Zc[:, idx]
         N = s.rows[idx]
         b = G @ (N @ y)
-        S_cc = N @ Zc
+        S_cc = _rows_times(N, s.Zc, idx)
         if R == 0:
             wc = np.linalg.solve(np.eye(len(idx)) + G @ S_cc, b)
-            return y - Zc @ wc
+            return y - _columns_times(s.Zc, idx, wc)
         # block elimination of [[I + g S_dd, g S_dc], [G S_cd, I + G S_cc]] [wd; wc] = [g a; G b]
-        S_dc = self.V.T @ Zc
-        S_cd = N @ Zd
-        a = self.g * (self.V.T @ y)
+        S_dc = _rows_times(VT, s.Zc, idx)
+        S_cd = _rows_times(N, Zd)
+        a = self.g * (VT @ y)
         X1 = sla.lu_solve(self._lu, self.g[:, None] * S_dc, check_finite=False)
         x1 = sla.lu_solve(self._lu, a, check_finite=False)
         GS_cd = G @ S_cd
         schur = np.eye(len(idx)) + G @ S_cc - GS_cd @ X1
         wc = np.linalg.solve(schur, b - GS_cd @ x1)
         wd = x1 - X1 @ wc
-        return y - Zd @ wd - Zc @ wc
+        return y - Zd @ wd - _columns_times(s.Zc, idx, wc)
+
+
+def _rows_times(M: sp.csr_matrix, X: np.ndarray, cols: np.ndarray | None = None) -> np.ndarray:
+    """M @ X[:, cols] for a sparse M touching few rows of a tall dense X: only those rows are read
+    (SciPy's sparse @ dense would first copy all of an F-ordered X)."""
+    used = np.unique(M.indices)
+    sub = X[used] if cols is None else X[np.ix_(used, cols)]
+    return np.asarray(M[:, used] @ np.ascontiguousarray(sub))
+
+
+def _columns_times(X: np.ndarray, cols: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """X[:, cols] @ w without copying the columns out."""
+    full = np.zeros(X.shape[1])
+    np.add.at(full, cols, w)
+    return X @ full
 
 
 def eigen_terms(B_test: sp.csr_matrix, B: sp.csr_matrix, weights: np.ndarray, dD: np.ndarray,

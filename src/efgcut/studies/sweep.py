@@ -55,6 +55,22 @@ def prepare_store(out: Path, sweep: Sweep) -> list[dict]:
     return cases
 
 
+def expected_cost(settings: dict) -> float:
+    """A relative run-time estimate, used only to start the longest cases first (a sweep's wall
+    time is at least its longest case; started last, that case would run alone at the end).
+    Measured at the default settings (one thread): time grows about as nodes^1.2; fibres near the
+    cutting direction fail in long shear cascades (~950 re-equilibrations at theta = 0, about 25 x
+    the 4 s of theta 30-90; theta 15 about 2 x)."""
+    from ..cutting.config import CuttingCase
+
+    defaults = CuttingCase.model_fields
+    nodes = float(settings.get("nodes", defaults["nodes"].default))
+    theta = abs(float(settings.get("fibre_angle_deg", defaults["fibre_angle_deg"].default))) % 180.0
+    theta = min(theta, 180.0 - theta)
+    cascade = 25.0 if theta < 7.5 else 2.0 if theta < 22.5 else 1.0
+    return cascade * (nodes / 9288.0) ** 1.2
+
+
 def case_status(out: Path, cid: str) -> str:
     folder = Path(out) / "cases" / cid
     if (folder / "summary.json").exists():
@@ -150,6 +166,7 @@ def run_sweep(out: Path, sweep: Sweep, jobs: int | None = None, scheduler: str |
     cases = prepare_store(out, sweep)
     todo = [c for c in cases if case_status(out, c["id"]) == "pending"
             or (retry_failed and case_status(out, c["id"]) == "failed")]
+    todo.sort(key=lambda c: -expected_cost(c["settings"]))
     counts = {"total": len(cases), "done": sum(case_status(out, c["id"]) == "done" for c in cases),
               "failed": sum(case_status(out, c["id"]) == "failed" for c in cases) if not retry_failed else 0,
               "running": 0, "skipped": len(cases) - len(todo)}
@@ -175,8 +192,9 @@ def run_sweep(out: Path, sweep: Sweep, jobs: int | None = None, scheduler: str |
 
         slots[0] = max(1, sum(client.nthreads().values()))
         try:
-            futures = [client.submit(run_one, c["settings"], folders[c["id"]], vtk, pure=False, key=f"efgcut-{c['id']}")
-                       for c in todo]
+            futures = [client.submit(run_one, c["settings"], folders[c["id"]], vtk, pure=False, key=f"efgcut-{c['id']}",
+                                     priority=len(todo) - rank)
+                       for rank, c in enumerate(todo)]
             counts["running"] = min(slots[0], len(futures))
             if on_progress:
                 on_progress(dict(counts))
