@@ -56,6 +56,10 @@ def test_damage_as_low_rank_update_gives_the_refactorised_forces():
     assert every.cutting_force == pytest.approx(fast.cutting_force, rel=1e-6)
     assert every.peak_thrust_force == pytest.approx(fast.peak_thrust_force, rel=1e-6)
     assert every.advance_at_chip == pytest.approx(fast.advance_at_chip)
+    # the same updates on a backend without a kept symbolic analysis
+    lu = sim.simulate(build_model(make_case(nodes=1200, fibre_angle_deg=0.0, linear_solver="superlu")))
+    assert lu.counters.damage_updates == fast.counters.damage_updates
+    assert lu.cutting_force == pytest.approx(fast.cutting_force, rel=1e-6)
 
 
 def test_full_tangent_matches_finite_differences_with_degradation_and_contact(coarse_model):
@@ -171,6 +175,13 @@ def test_bad_input_is_refused_with_a_named_setting(tmp_path, args, words):
     for w in words:
         assert w in res.stderr
     assert not (out / "summary.json").exists()
+
+
+def test_negative_damage_update_rank_is_a_named_error():
+    from efgcut.errors import SettingError
+
+    with pytest.raises(SettingError, match="damage_update_rank"):
+        make_case(damage_update_rank=-1)
 
 
 def test_config_file_errors(tmp_path):
