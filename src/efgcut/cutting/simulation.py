@@ -31,9 +31,9 @@ FAILURE_FLAGS = {"longitudinal": LONGITUDINAL, "transverse": TRANSVERSE, "shear"
 
 
 # A failure check's damage terms go into the low-rank update only while they are few: each one costs
-# an extra right-hand side (~0.006 s at 9,300 nodes) against ~0.09 s for a numeric refactorisation,
-# and every later solve carries it; measured break-even about 14 columns (theta = 0, one thread).
-DAMAGE_UPDATE_MAX_NEW = 12
+# an extra right-hand side (~0.002 s at 9,300 nodes) against ~0.09 s for a numeric refactorisation,
+# and every later solve carries it; at theta = 0 (one thread) 12, 24 and 48 run equally fast.
+DAMAGE_UPDATE_MAX_NEW = 24
 
 
 class ConvergenceError(EfgcutError):

@@ -68,6 +68,8 @@ class _Pardiso:
         self._solver = pypardiso.PyPardisoSolver(mtype=2 if symmetric else 11)
         try:
             self._solver.factorize(self._A)
+            if symmetric:
+                _no_refinement(self._solver)
         except pypardiso.pardiso_wrapper.PyPardisoError as err:
             if not symmetric:
                 raise SolverError(f"PARDISO could not factorise the matrix ({err})") from None
@@ -85,6 +87,14 @@ class _Pardiso:
             self._solver.free_memory(everything=True)
         except Exception:
             pass
+
+
+def _no_refinement(solver) -> None:
+    """Switch off PARDISO's iterative refinement (2 steps by default, each a residual and another
+    pair of triangular solves) for Cholesky factors: at 9,356 nodes it makes a solve 2.4 x dearer
+    and moves the relative residual only from 1.5e-11 to 1.1e-11. The first call has filled iparm
+    with PARDISO's defaults (iparm[0] = 1), so the others stay as they are."""
+    solver.iparm[7] = 0
 
 
 class _Cholmod:
@@ -200,6 +210,8 @@ class PatternSolver:
             self._solver = pypardiso.PyPardisoSolver(mtype=2 if symmetric else 11)
             self._solver.set_phase(11)
             self._solver._call_pardiso(A, np.zeros((A.shape[0], 1)))
+            if symmetric:
+                _no_refinement(self._solver)
 
     def factor(self, data: np.ndarray) -> "Factorization":
         self.n_factorizations += 1
