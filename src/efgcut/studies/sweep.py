@@ -58,17 +58,17 @@ def prepare_store(out: Path, sweep: Sweep) -> list[dict]:
 def expected_cost(settings: dict) -> float:
     """A relative run-time estimate, used only to start the longest cases first (a sweep's wall
     time is at least its longest case; started last, that case would run alone at the end).
-    Measured at the default settings (one thread): time grows about as nodes^1.2; fibres near the
-    cutting direction fail in long shear cascades (~950 re-equilibrations at theta = 0, about 25 x
-    the 4 s of theta 30-90; theta 15 about 2 x)."""
+    Measured at the default settings (one thread): time grows about as nodes^1.1; fibres near the
+    cutting direction fail in long shear cascades (~950 re-equilibrations at theta = 0, about 20 x
+    the 2.5-3 s of theta 30-90; theta 15 about 2 x)."""
     from ..cutting.config import CuttingCase
 
     defaults = CuttingCase.model_fields
     nodes = float(settings.get("nodes", defaults["nodes"].default))
     theta = abs(float(settings.get("fibre_angle_deg", defaults["fibre_angle_deg"].default))) % 180.0
     theta = min(theta, 180.0 - theta)
-    cascade = 25.0 if theta < 7.5 else 2.0 if theta < 22.5 else 1.0
-    return cascade * (nodes / 9288.0) ** 1.2
+    cascade = 20.0 if theta < 7.5 else 2.0 if theta < 22.5 else 1.0
+    return cascade * (nodes / 9288.0) ** 1.1
 
 
 def case_status(out: Path, cid: str) -> str:
