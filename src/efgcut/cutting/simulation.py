@@ -184,9 +184,12 @@ class _Equilibrium:
         self.counters.times["contact"] += time.perf_counter() - t
         return x, resp, r, f_ext
 
-    def _line_search(self, u, du, norm, base, advance, max_halvings: int = 5):
+    def _line_search(self, u, du, norm, base, advance, max_halvings: int = 12):
         """Backtrack along du while the residual does not fall: stick/slip switches can make a
-        full Newton step overshoot and cycle. Cheap: a residual costs one matvec and a contact query."""
+        full Newton step overshoot and cycle. Cheap: a residual costs one matvec and a contact query.
+        Down to 1/4096 of the step: with a heavily damaged chip in contact (rake 10, theta 90) the
+        residual still grew at 1/32 of the Newton step, Newton crept and the stepper cut back 15
+        times (1,305 iterations, 29 s); with 12 halvings it needs no cutback (799, 20 s)."""
         best = None
         s = 1.0
         for _ in range(max_halvings + 1):
