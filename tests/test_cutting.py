@@ -177,6 +177,24 @@ def test_bad_input_is_refused_with_a_named_setting(tmp_path, args, words):
     assert not (out / "summary.json").exists()
 
 
+def test_region_is_reused_for_the_same_cloud_only():
+    from efgcut.cutting import model as model_module
+
+    model_module._REGIONS.clear()
+    a = build_model(make_case(nodes=1200, fibre_angle_deg=30.0))
+    b = build_model(make_case(nodes=1200, fibre_angle_deg=60.0, friction=0.3))  # same cloud
+    c = build_model(make_case(nodes=1200, fibre_angle_deg=30.0, rake_deg=10.0))  # another cloud
+    d = build_model(make_case(nodes=1200, fibre_angle_deg=30.0, d_max=2.0))  # other supports
+    assert b.region is a.region and "region_reused" in b.timings
+    assert c.region is not a.region and d.region is not a.region
+    assert "region_reused" not in c.timings
+    # a reused region gives the forces of a freshly built one
+    model_module._REGIONS.clear()
+    fresh = sim.simulate(build_model(make_case(nodes=1200, fibre_angle_deg=60.0, friction=0.3)))
+    # (to round-off: PARDISO is not bitwise reproducible between runs)
+    assert sim.simulate(b).cutting_force == pytest.approx(fresh.cutting_force, rel=1e-9)
+
+
 def test_negative_damage_update_rank_is_a_named_error():
     from efgcut.errors import SettingError
 

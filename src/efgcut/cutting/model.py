@@ -7,7 +7,9 @@ criterion, and the neighbourhood graph used to detect chip completion are built 
 
 from __future__ import annotations
 
+import hashlib
 import time
+from collections import OrderedDict
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -63,14 +65,12 @@ def build_model(case: CuttingCase) -> CuttingModel:
     t0 = time.perf_counter()
     wp = build_workpiece(case)
     timings["geometry"] = time.perf_counter() - t0
-    # On this cell-centred cloud the neighbours of a node sit exactly one spacing away: at d_max = 1
-    # their weights would vanish and A(x) at a node would be singular, so supports are at least
-    # 1.05 spacings (MODEL.md 3). Larger d_max keep their size: a margin there only adds nodes with
-    # near-zero weight at the support's edge, which widens the stiffness (2.35 M against 1.43 M
-    # non-zeros at the default) and makes every factorisation 2.5 x slower.
-    region = build_region(wp.nodes, wp.cells, case.d_max, case.weight, case.support, case.integration,
-                          case.quadrature_order, support_margin=max(1.0, MIN_SUPPORT_SPACINGS / case.d_max))
-    timings.update({f"region_{k}": v for k, v in region.timings.items()})
+    t = time.perf_counter()
+    region, reused = _region_for(wp, case)
+    if reused:
+        timings["region_reused"] = time.perf_counter() - t
+    else:
+        timings.update({f"region_{k}": v for k, v in region.timings.items()})
     t = time.perf_counter()
     base = OrthotropicMaterial(case.E1, case.E2, case.nu12, case.G12, name="UD-GFRP")
     material = base.rotated(case.fibre_angle_deg)
@@ -149,6 +149,37 @@ def build_model(case: CuttingCase) -> CuttingModel:
         plane_band=plane_band, top_points=top_points, graph=graph, ip_spacing=ip_spacing,
         nonlocal_points=nonlocal_points, nonlocal_plane=nonlocal_plane, timings=timings,
     )
+
+
+# Regions (shape functions, gradients, strain operators: everything that depends only on the
+# cloud) of the last few clouds, so that a sweep over fibre angle, friction or strengths at one
+# geometry builds each cloud once per worker. Keyed on the nodes and cells themselves, so a
+# different cloud can never pick up a stale region. Each holds ~100-300 MB at 9,300 nodes.
+_REGIONS: "OrderedDict[str, Region]" = OrderedDict()
+REGION_CACHE_SIZE = 2
+
+
+def _region_for(wp: Workpiece, case: CuttingCase) -> tuple[Region, bool]:
+    # On this cell-centred cloud the neighbours of a node sit exactly one spacing away: at d_max = 1
+    # their weights would vanish and A(x) at a node would be singular, so supports are at least
+    # 1.05 spacings (MODEL.md 3). Larger d_max keep their size: a margin there only adds nodes with
+    # near-zero weight at the support's edge, which widens the stiffness (2.35 M against 1.43 M
+    # non-zeros at the default) and makes every factorisation 2.5 x slower.
+    margin = max(1.0, MIN_SUPPORT_SPACINGS / case.d_max)
+    params = (case.d_max, case.weight, case.support, case.integration, case.quadrature_order, margin)
+    digest = hashlib.sha1(repr(params).encode())
+    for array in (wp.nodes, wp.cells.vertices, wp.cells.quads):
+        digest.update(np.ascontiguousarray(array).tobytes())
+    key = digest.hexdigest()
+    if key in _REGIONS:
+        _REGIONS.move_to_end(key)
+        return _REGIONS[key], True
+    region = build_region(wp.nodes, wp.cells, case.d_max, case.weight, case.support, case.integration,
+                          case.quadrature_order, support_margin=margin)
+    _REGIONS[key] = region
+    while len(_REGIONS) > REGION_CACHE_SIZE:
+        _REGIONS.popitem(last=False)
+    return region, False
 
 
 def nonlocal_average(targets: np.ndarray, weights: np.ndarray, points: np.ndarray, length: float,
