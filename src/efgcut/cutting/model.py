@@ -154,9 +154,20 @@ def build_model(case: CuttingCase) -> CuttingModel:
 # Regions (shape functions, gradients, strain operators: everything that depends only on the
 # cloud) of the last few clouds, so that a sweep over fibre angle, friction or strengths at one
 # geometry builds each cloud once per worker. Keyed on the nodes and cells themselves, so a
-# different cloud can never pick up a stale region. Each holds ~100-300 MB at 9,300 nodes.
+# different cloud can never pick up a stale region. Bounded by count and by bytes (a region holds
+# ~36 MB of sparse operators at 9,300 nodes and ~170 MB at 40,000).
 _REGIONS: "OrderedDict[str, Region]" = OrderedDict()
 REGION_CACHE_SIZE = 2
+REGION_CACHE_BYTES = 1.0e9
+
+
+def _region_bytes(region: Region) -> int:
+    total = 0
+    operators = {id(m): m for m in (region.phi, region.grad_x, region.grad_y, region.strain_operator,
+                                    region.test_strain_operator)}
+    for m in operators.values():
+        total += m.data.nbytes + m.indices.nbytes + m.indptr.nbytes
+    return total
 
 
 def _region_for(wp: Workpiece, case: CuttingCase) -> tuple[Region, bool]:
@@ -177,7 +188,8 @@ def _region_for(wp: Workpiece, case: CuttingCase) -> tuple[Region, bool]:
     region = build_region(wp.nodes, wp.cells, case.d_max, case.weight, case.support, case.integration,
                           case.quadrature_order, support_margin=margin)
     _REGIONS[key] = region
-    while len(_REGIONS) > REGION_CACHE_SIZE:
+    while _REGIONS and (len(_REGIONS) > REGION_CACHE_SIZE
+                        or sum(map(_region_bytes, _REGIONS.values())) > REGION_CACHE_BYTES):
         _REGIONS.popitem(last=False)
     return region, False
 
