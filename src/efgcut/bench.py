@@ -104,6 +104,16 @@ def bench_cutting(settings: dict | None = None, reference: bool = True) -> dict:
     t_setup = time.perf_counter() - t0
     result = simulate(model)
     wall = time.perf_counter() - t0
+    # what `efgcut run` writes besides: summary, history, ParaView snapshots, figures
+    import tempfile
+    from pathlib import Path
+
+    from .io.results import write_run
+
+    with tempfile.TemporaryDirectory(prefix="efgcut-bench-") as tmp:
+        t = time.perf_counter()
+        write_run(result, Path(tmp), wall, vtk=True, figures=True)
+        t_output = time.perf_counter() - t
     peak_mb = _peak_mb()
     # the unit of cost: one factorisation and solve of this case's own initial stiffness
     b = np.ones(model.region.n_dof)
@@ -121,7 +131,8 @@ def bench_cutting(settings: dict | None = None, reference: bool = True) -> dict:
         "back_substitutions": c.back_substitutions, "failure_loops": c.failure_loops,
         "damage_updates": c.damage_updates,
         "setup_s": t_setup, "setup_phases_s": dict(model.timings), "solution_phases_s": dict(c.times),
-        "wall_s": wall, "solve_equivalent_s": unit_s, "solve_equivalents": wall / unit_s,
+        "wall_s": wall, "output_s": t_output, "wall_with_output_s": wall + t_output,
+        "solve_equivalent_s": unit_s, "solve_equivalents": wall / unit_s,
         "peak_memory_mb": peak_mb, "chip_complete": result.chip_complete,
         "cutting_force": result.cutting_force, "thrust_force": result.thrust_force,
         "peak_cutting_force": result.peak_cutting_force, "peak_thrust_force": result.peak_thrust_force,

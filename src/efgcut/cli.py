@@ -127,6 +127,7 @@ def _print_cutting_bench(r: dict) -> None:
     rows += [(f"  set-up: {k}", f"{v:.3f} s") for k, v in r["setup_phases_s"].items()]
     rows += [(f"  solution: {k}", f"{v:.3f} s") for k, v in r["solution_phases_s"].items()]
     rows += [("wall time (set-up + solution)", f"{r['wall_s']:.2f} s"),
+             ("output (summary, history, ParaView snapshots, figures)", f"{r['output_s']:.2f} s"),
              ("one factorisation + solve of the initial stiffness", f"{r['solve_equivalent_s']:.3f} s"),
              ("solve equivalents", f"{r['solve_equivalents']:.1f}"),
              ("peak memory", f"{r['peak_memory_mb']:.0f} MB"),
