@@ -6,8 +6,10 @@ the same advance is re-equilibrated, until no point fails anew. If any Newton so
 fails, the increment is retried from the last converged state at half the advance (MODEL.md 6);
 after a success the advance grows again. A force is only ever recorded from a converged state.
 
-The elastic stiffness with its supports is factorised once per damage state; contact enters each
-Newton iteration as a low-rank update (solver.lowrank), so iterations cost back-substitutions.
+The elastic stiffness with its supports is factorised once and refactorised only now and then:
+contact enters each Newton iteration, and the damage of a small failure check enters the next
+solves, as low-rank (Woodbury) updates of the last factorisation (solver.lowrank), so iterations
+and most re-equilibrations cost back-substitutions.
 """
 
 from __future__ import annotations
@@ -102,6 +104,7 @@ class _Equilibrium:
         self.counters = counters
         self.reference = reference
         self.base = np.zeros((model.n_slaves, 2, 2)) if base_tangent is None else base_tangent
+        self.patterns = patterns
         if reference:
             return
         t = time.perf_counter()
@@ -111,7 +114,6 @@ class _Equilibrium:
             blocks = sp.block_diag(list(self.base), format="csr")
             data = data + model.pattern.data_of(N.T @ blocks @ N)
         self.solver = LowRankSolver(patterns.factor(data), model.slave_rows, model.case.damage_update_rank)
-        self.patterns = patterns
         counters.factorizations += 1
         counters.times["factorization"] += time.perf_counter() - t
 
@@ -120,8 +122,7 @@ class _Equilibrium:
         of this factorisation while its rank allows, else a new factorisation (with base_tangent)."""
         solver = None if self.reference else self.solver.updated(change.U, change.V, change.g, DAMAGE_UPDATE_MAX_NEW)
         if solver is None:
-            return _Equilibrium(self.model, stiffness, self.counters, self.reference,
-                                getattr(self, "patterns", None), base_tangent)
+            return _Equilibrium(self.model, stiffness, self.counters, self.reference, self.patterns, base_tangent)
         eq = object.__new__(_Equilibrium)
         eq.__dict__.update(self.__dict__)
         eq.K, eq.solver = stiffness, solver
