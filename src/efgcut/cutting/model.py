@@ -18,6 +18,7 @@ import scipy.sparse as sp
 from ..assembly import Dirichlet, Region, assemble_stiffness, build_region, dirichlet_terms, strain_operator, vector_operator
 from ..contact import ContactLaw
 from ..solver import FixedPattern
+from ..solver.threads import with_serial_openblas
 from ..material import Degradation, OrthotropicMaterial, PointGraph, RotatedMaterial, Strengths
 from .config import CuttingCase
 from .geometry import Workpiece, build_workpiece
@@ -60,6 +61,7 @@ class CuttingModel:
         return len(self.slave_points)
 
 
+@with_serial_openblas
 def build_model(case: CuttingCase) -> CuttingModel:
     timings: dict[str, float] = {}
     t0 = time.perf_counter()

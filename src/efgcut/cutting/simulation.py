@@ -27,6 +27,7 @@ from ..errors import EfgcutError
 from ..material import LONGITUDINAL, SEPARATION, SHEAR, TRANSVERSE, max_stress_modes, primary_index
 from ..solver import PatternSolver, factorize
 from ..solver.lowrank import LowRankSolver, eigen_terms
+from ..solver.threads import with_serial_openblas
 from .model import CuttingModel
 
 FAILURE_FLAGS = {"longitudinal": LONGITUDINAL, "transverse": TRANSVERSE, "shear": SHEAR, "separation": SEPARATION}
@@ -212,6 +213,7 @@ def _forces(resp: ContactResponse) -> tuple[float, float]:
     return float(total[0]), float(-total[1])
 
 
+@with_serial_openblas
 def simulate(model: CuttingModel, progress: Callable[[State, dict], None] | None = None,
              log: Callable[[str], None] | None = None, reference: bool = False) -> SimulationResult:
     """Advance the tool until the first chip is complete (or max_advance_mm).
