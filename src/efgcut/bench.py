@@ -9,7 +9,9 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import resource
+import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -96,6 +98,7 @@ def bench_cutting(settings: dict | None = None, reference: bool = True) -> dict:
     from .cutting.config import make_case
     from .cutting.model import build_model
     from .cutting.simulation import simulate
+    from .io.results import write_run
     from .solver import factorize
 
     case = make_case(**(settings or {}))
@@ -104,17 +107,12 @@ def bench_cutting(settings: dict | None = None, reference: bool = True) -> dict:
     t_setup = time.perf_counter() - t0
     result = simulate(model)
     wall = time.perf_counter() - t0
+    peak_mb = _peak_mb()  # of set-up and solution, before the output below
     # what `efgcut run` writes besides: summary, history, ParaView snapshots, figures
-    import tempfile
-    from pathlib import Path
-
-    from .io.results import write_run
-
     with tempfile.TemporaryDirectory(prefix="efgcut-bench-") as tmp:
         t = time.perf_counter()
         write_run(result, Path(tmp), wall, vtk=True, figures=True)
         t_output = time.perf_counter() - t
-    peak_mb = _peak_mb()
     # the unit of cost: one factorisation and solve of this case's own initial stiffness
     b = np.ones(model.region.n_dof)
     unit = []
@@ -169,9 +167,6 @@ def run_cutting_isolated(settings: dict | None = None, reference: bool = True) -
 def bench_sweep(study: str = "paper-forces", jobs: int = 2) -> dict:
     """A whole built-in sweep in a temporary folder: its wall time with `jobs` workers, the sum of
     the cases' own wall times, and the slowest cases."""
-    import tempfile
-    from pathlib import Path
-
     from .studies import build_sweep, run_sweep
 
     sweep = build_sweep(study, {}, None)

@@ -14,6 +14,7 @@ and most re-equilibrations cost back-substitutions.
 
 from __future__ import annotations
 
+import copy
 import time
 from dataclasses import dataclass, field, replace
 from typing import Callable
@@ -21,7 +22,6 @@ from typing import Callable
 import numpy as np
 import scipy.sparse as sp
 
-from ..assembly import stiffness_from
 from ..contact import OPEN, SLIP, STICK, ContactResponse, contact_response, tangent_blocks
 from ..errors import EfgcutError
 from ..material import LONGITUDINAL, SEPARATION, SHEAR, TRANSVERSE, max_stress_modes, primary_index
@@ -124,8 +124,7 @@ class _Equilibrium:
         solver = None if self.reference else self.solver.updated(change.U, change.V, change.g, DAMAGE_UPDATE_MAX_NEW)
         if solver is None:
             return _Equilibrium(self.model, stiffness, self.counters, self.reference, self.patterns, base_tangent)
-        eq = object.__new__(_Equilibrium)
-        eq.__dict__.update(self.__dict__)
+        eq = copy.copy(self)
         eq.K, eq.solver = stiffness, solver
         self.counters.damage_updates += 1
         return eq
@@ -342,9 +341,10 @@ def _stiffness_change(model: CuttingModel, points: np.ndarray, old_modes, new_mo
     B_test, B = region.test_strain_operator[rows], region.strain_operator[rows]
     if region.symmetric:
         B_test = B
-    dK = stiffness_from(B_test, B, region.weights[points], dD)
     U, V, g = eigen_terms(B_test, B, region.weights[points], dD)
-    # stay on the fixed pattern: the factorisation's symbolic analysis is reused
+    # the stiffness change is assembled from the same terms the factorisation update uses; on the
+    # fixed pattern, so that the factorisation's symbolic analysis is reused
+    dK = U @ sp.diags(g) @ V.T
     return _StiffnessChange(model.pattern.data_of(dK), U, V, g)
 
 

@@ -249,6 +249,3 @@ class _PatternPardiso:
         p._solver.set_phase(33)
         x = p._solver._call_pardiso(p._A, rhs)
         return x.reshape(b.shape)
-
-    def __del__(self):
-        pass

@@ -69,14 +69,6 @@ class LowRankSolver:
         self._lu = None
 
     @property
-    def factor(self) -> Factorization:
-        return self._s.factor
-
-    @property
-    def rows(self) -> sp.csr_matrix:
-        return self._s.rows
-
-    @property
     def n_solves(self) -> int:
         """Back-substitutions on the factorisation so far (a multi-column solve counts once)."""
         return self._s.n_solves
@@ -100,9 +92,8 @@ class LowRankSolver:
         new.g = np.concatenate([self.g, np.asarray(g, float)])
         token = next(_tokens)
         new._tokens = np.concatenate([self._tokens, np.full(k, token)])
+        # columns another update overwrote are found (and recomputed) at the next solve
         new._done, new._S, new._lu = self._done, self._S, self._lu
-        if not self._own_columns():
-            new._done, new._S, new._lu = 0, np.zeros((0, 0)), None
         return new
 
     def _own_columns(self) -> bool:
@@ -131,10 +122,11 @@ class LowRankSolver:
         if pending.size:
             s.Zd[:, pending] = X[:, n_r:n_r + pending.size]
             s.owner[pending] = self._tokens[pending]
-            self._extend_capacitance(pending)
+            self._extend_capacitance()
         return X[:, :n_r].reshape(rhs.shape)
 
-    def _extend_capacitance(self, pending: np.ndarray) -> None:
+    def _extend_capacitance(self) -> None:
+        """V^T Z and the LU of I + diag(g) V^T Z, extended from the computed columns to all."""
         R = self.rank
         Z = self._s.Zd[:, :R]
         d = self._done
