@@ -337,7 +337,23 @@ class CuttingCase(BaseModel):
         gt=0.0,
         le=100.0,
         json_schema_extra=_unit("mm"),
-        description="stop if no chip has completed by this advance",
+        description="stop if a chip has not completed within this advance (from the start or the last chip)",
+    )
+    chips: int | None = Field(
+        None,
+        ge=1,
+        le=10_000,
+        json_schema_extra=_unit("-"),
+        description="chips to cut: after each the chip is removed and the tool cuts on; unset = 1, or as "
+        "many as fit in cut_length_mm when that is set",
+    )
+    cut_length_mm: float | None = Field(
+        None,
+        gt=0.0,
+        le=1000.0,
+        json_schema_extra=_unit("mm"),
+        description="stop once the tool has advanced this far; at most fine_ahead_mm - depth_mm, so that "
+        "every chip forms in the fine zone; unset = stop after `chips` chips",
     )
     max_newton_iterations: int = Field(
         30,
@@ -489,6 +505,14 @@ class CuttingCase(BaseModel):
                 f"the increment {self.increment_mm:g} mm must be below max_advance_mm {self.max_advance_mm:g} mm",
                 "use e.g. 0.0005 and 0.6",
             )
+        if self.cut_length_mm is not None and not self.cut_length_mm <= self.fine_ahead_mm - self.depth_mm + 1e-12:
+            bad(
+                "cut_length_mm",
+                f"a cut of {self.cut_length_mm:g} mm leaves the fine zone (fine_ahead_mm {self.fine_ahead_mm:g} mm "
+                f"less one depth of cut {self.depth_mm:g} mm for the chip ahead of the tool)",
+                f"use at most {max(self.fine_ahead_mm - self.depth_mm, 0.0):g} mm, or raise fine_ahead_mm to "
+                f"{self.cut_length_mm + self.depth_mm:g}",
+            )
         if self.min_increment_mm is not None and not self.min_increment_mm <= self.increment_mm:
             bad(
                 "min_increment_mm",
@@ -516,6 +540,25 @@ class CuttingCase(BaseModel):
         if self.tangential_penalty_ratio is not None:
             return self.tangential_penalty_ratio
         return 1.0 if self.failure_model == "seed" else 0.1
+
+    @property
+    def chips_wanted(self) -> float:
+        """How many chips the run cuts (inf: until cut_length_mm)."""
+        if self.chips is not None:
+            return float(self.chips)
+        return np.inf if self.cut_length_mm is not None else 1.0
+
+    @property
+    def cut_limit_mm(self) -> float:
+        """The tool advance at which the cut ends: cut_length_mm, or the end of the fine zone less
+        one depth of cut (the chip ahead of the tool must form in the fine zone)."""
+        if self.cut_length_mm is not None:
+            return self.cut_length_mm
+        return self.fine_ahead_mm - self.depth_mm
+
+    @property
+    def multi_chip(self) -> bool:
+        return self.chips_wanted > 1
 
     @property
     def min_increment(self) -> float:
@@ -552,6 +595,8 @@ OPTION_NAMES = {
     "d_max": "dmax",
     "weight": "weight",
     "nodes": "nodes",
+    "chips": "chips",
+    "cut_length_mm": "cut-length",
 }
 #: Settings that bound the estimate but do not change the result: left out of a case's identity.
 LIMIT_SETTINGS = ("max_memory_mb", "max_hours")

@@ -16,7 +16,7 @@ of their Table 2.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import cached_property
 from typing import Protocol
 
@@ -76,6 +76,26 @@ class DamageState:
     #: and the damage the stiffness carries, 0..1 (None for instant degradation)
     index: np.ndarray | None = None
     damage: np.ndarray | None = None
+    #: after a chip has been removed (`efgcut.cutting.chips`): (n_ip,) the points that have left
+    #: the model, and the broken points that an earlier chip's failure left behind on the new
+    #: surfaces, which the next chip's test does not count (None before the first removal)
+    removed: np.ndarray | None = None
+    settled: np.ndarray | None = None
+
+    def frozen(self, modes: np.ndarray) -> np.ndarray:
+        """modes with the removed points' flags kept as they were: what has left the model no
+        longer fails."""
+        if self.removed is None:
+            return modes
+        return np.where(self.removed, self.modes, modes)
+
+    def counted(self, broken: np.ndarray) -> np.ndarray:
+        """broken (n_ip,) without the removed and the settled points: what the chip test counts."""
+        out = broken
+        for mask in (self.removed, self.settled):
+            if mask is not None:
+                out = out & ~mask
+        return out
 
 
 @dataclass(frozen=True)
@@ -126,6 +146,14 @@ class FailureModel(Protocol):
         ...
 
     def chip_complete(self, state: DamageState, advance: float) -> bool: ...
+
+    def broken(self, state: DamageState) -> np.ndarray:
+        """(n_ip,) the points a chip's failure path runs through (removed and settled included)."""
+        ...
+
+    def rebuilt(self, region: Region) -> FailureModel:
+        """The same model on a region whose removed points carry no weight (after a chip)."""
+        ...
 
     def counts(self, state: DamageState) -> dict[str, int]:
         """Failed points per mode, for the history (keys of MODE_COLUMNS plus failed_plane)."""
@@ -283,7 +311,7 @@ class SeedFailure:
             else:
                 sig = self._averaged(self._effective_stress(u))
             modes |= self._secondary_modes(self.material.to_material_axes(sig))
-        return DamageState(modes=modes, plane_failed=plane_failed, onset=onset)
+        return replace(state, modes=state.frozen(modes), plane_failed=plane_failed, onset=onset)
 
     def _secondary_modes(self, sigma_material: np.ndarray) -> np.ndarray:
         """Mode flags the secondary criterion finds violated: the paper's eq. 22 exactly, or the
@@ -308,17 +336,25 @@ class SeedFailure:
     def changed_points(self, old: DamageState, new: DamageState) -> np.ndarray:
         return np.flatnonzero(new.modes != old.modes)
 
+    def broken(self, state: DamageState) -> np.ndarray:
+        return (state.modes & (LONGITUDINAL | SHEAR | SEPARATION)) > 0
+
     def chip_complete(self, state: DamageState, advance: float) -> bool:
         """Longitudinal or shear failure (with the separated cutting plane) links the cutting
-        zone at the tool tip to the free surface y = H."""
+        zone at the tool tip to the free surface y = H (after a chip: failure that the earlier
+        chips did not leave behind)."""
         if not state.onset:
             return False
         zone = self.zone
-        failed = (state.modes & (LONGITUDINAL | SHEAR | SEPARATION)) > 0
+        failed = state.counted(self.broken(state))
         if not failed[zone.top_points].any():
             return False
-        sources = zone.near_tip(self.region.points, advance) | ((state.modes & SEPARATION) > 0)
+        sources = zone.near_tip(self.region.points, advance) | (failed & ((state.modes & SEPARATION) > 0))
         return zone.graph.connects(failed, sources, zone.top_points)
+
+    def rebuilt(self, region: Region) -> SeedFailure:
+        # the nonlocal averages are rebuilt with the new weights: removed points drop out of them
+        return replace(self, region=region)
 
     def counts(self, state: DamageState) -> dict[str, int]:
         return failure_counts(state)
@@ -434,6 +470,8 @@ class ProgressiveFailure:
         sigma = self.material.to_material_axes(stresses(self.D_intact, eps))
         index = np.maximum(state.index, self.criterion.indices(sigma, self.strengths))
         target = np.maximum(damage_from_index(index, self.beta), state.damage)
+        if state.removed is not None:
+            target = np.where(state.removed[self.points, None], state.damage, target)
         grown = target - state.damage
         apply = (grown >= self.tolerance) | ((target >= FULLY_DAMAGED) & (state.damage < FULLY_DAMAGED))
         damage = np.where(apply, target, state.damage)
@@ -443,13 +481,7 @@ class ProgressiveFailure:
             flags = np.bitwise_or.reduce(np.where(full, _MODE_FLAG[None, :], 0), axis=1)
             modes = state.modes.copy()
             modes[self.points] = flags
-        return DamageState(
-            modes=modes,
-            plane_failed=state.plane_failed,
-            onset=bool(np.any(damage > 0)),
-            index=index,
-            damage=damage,
-        )
+        return replace(state, modes=state.frozen(modes), onset=bool(np.any(damage > 0)), index=index, damage=damage)
 
     def changed(self, old: DamageState, new: DamageState) -> bool:
         return bool(np.any(new.damage != old.damage))
@@ -457,13 +489,20 @@ class ProgressiveFailure:
     def changed_points(self, old: DamageState, new: DamageState) -> np.ndarray:
         return self.points[np.any(new.damage != old.damage, axis=1)]
 
-    def chip_complete(self, state: DamageState, advance: float) -> bool:
-        zone = self.zone
+    def broken(self, state: DamageState) -> np.ndarray:
         cracked = np.zeros(self.region.n_points, bool)
         cracked[self.points] = np.any(state.damage >= FULLY_DAMAGED, axis=1)
+        return cracked
+
+    def chip_complete(self, state: DamageState, advance: float) -> bool:
+        zone = self.zone
+        cracked = state.counted(self.broken(state))
         if not cracked[zone.top_points].any():
             return False
         return zone.graph.connects(cracked, zone.near_tip(self.region.points, advance), zone.top_points)
+
+    def rebuilt(self, region: Region) -> ProgressiveFailure:
+        return replace(self, region=region)
 
     def counts(self, state: DamageState) -> dict[str, int]:
         return failure_counts(state)

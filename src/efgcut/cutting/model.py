@@ -28,7 +28,7 @@ from .failure import CuttingZone, FailureModel, SeedFailure, build_cutting_zone,
 from .geometry import Workpiece, build_workpiece
 from .tool import RigidTool
 
-SLAVE_KINDS = ("step face", "top surface", "machined surface")
+SLAVE_KINDS = ("step face", "top surface", "machined surface", "new surface")
 MIN_SUPPORT_SPACINGS = 1.05
 
 
@@ -100,7 +100,10 @@ def build_model(case: CuttingCase) -> CuttingModel:
     x_top = float(wp.step_x(case.height_mm))
     kinds = np.full(len(nodes), -1)
     kinds[wp.on_machined_surface(nodes) & (nodes[:, 0] >= wp.x_tip - case.fine_behind_mm)] = 2
-    kinds[wp.on_top(nodes) & (nodes[:, 0] <= x_top + case.max_advance_mm + 2 * case.depth_mm)] = 1
+    # the top surface can meet the rake face near the step: as far as the tool can advance (with
+    # consecutive chips, as far as the fine zone reaches)
+    top_reach = case.fine_ahead_mm if case.multi_chip else case.max_advance_mm + 2 * case.depth_mm
+    kinds[wp.on_top(nodes) & (nodes[:, 0] <= x_top + top_reach)] = 1
     kinds[wp.on_step_face(nodes)] = 0
     slave_idx = np.flatnonzero(kinds >= 0)
     slave_points = nodes[slave_idx]

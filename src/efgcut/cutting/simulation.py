@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import scipy.sparse as sp
@@ -21,7 +21,8 @@ import scipy.sparse as sp
 from ..contact import OPEN, SLIP, STICK, ContactResponse
 from ..errors import ConvergenceError
 from ..solver.threads import with_serial_openblas
-from .equilibrium import Counters, Equilibrium, NewtonFailure, initial_tangent
+from .chips import ChipRecord, chip_points, remove_chip
+from .equilibrium import Counters, DirectTangent, Equilibrium, LowRankTangent, NewtonFailure, initial_tangent
 from .failure import MODE_COLUMNS, DamageState, FailureModel, stiffness_change
 from .model import CuttingModel
 
@@ -70,6 +71,12 @@ class SimulationResult:
     advance_at_chip: float | None
     counters: Counters
     wall_time_s: float
+    chips: list[ChipRecord] = field(default_factory=list)
+    #: why the cut ended: "chips" (all wanted cut), "max_advance" (a chip did not complete within
+    #: max_advance_mm), "cut_length" or "fine_zone" (the cut reached its end)
+    stop_reason: str = "max_advance"
+    #: mean and RMS forces after the first chip (see steady_forces), None for a single chip
+    steady: dict | None = None
 
 
 #: Columns of history.csv and of the run log, in order; `history_row` fills them.
@@ -85,10 +92,13 @@ HISTORY_COLUMNS = (
     "failed_plane",
     "Fc_N_per_mm",
     "Ft_N_per_mm",
+    "chips",
 )
 
 
-def history_row(state: State, failure: FailureModel, iterations: int, rel_residual: float, loops: int) -> dict:
+def history_row(
+    state: State, failure: FailureModel, iterations: int, rel_residual: float, loops: int, chips: int = 0
+) -> dict:
     row = {
         "advance_mm": state.advance,
         "newton_iterations": iterations,
@@ -100,6 +110,7 @@ def history_row(state: State, failure: FailureModel, iterations: int, rel_residu
         **failure.counts(state.damage),
         "Fc_N_per_mm": state.forces[0],
         "Ft_N_per_mm": state.forces[1],
+        "chips": chips,
     }
     return {name: row[name] for name in HISTORY_COLUMNS}
 
@@ -119,6 +130,7 @@ class _Increment:
     rel_residual: float
     loops: int
     chip: bool
+    stiffness_damage: DamageState  # the damage `stiffness` is that of (before a completing check)
 
 
 @with_serial_openblas
@@ -128,7 +140,11 @@ def simulate(
     log: Callable[[str], None] | None = None,
     tangent: str = "lowrank",
 ) -> SimulationResult:
-    """Advance the tool until the first chip is complete (or max_advance_mm).
+    """Advance the tool until the first chip is complete (or max_advance_mm), or, with
+    case.chips / case.cut_length_mm, on past it: each completed chip is removed
+    (`efgcut.cutting.chips`), the remaining workpiece re-equilibrated at the same advance, and the
+    cut goes on until the chips are cut, the cut length is reached, or a chip does not complete
+    within max_advance_mm.
 
     tangent: "lowrank" (the default: one factorisation, contact and damage as Woodbury updates)
     or "direct" (refactorise the full tangent at every Newton iteration, to check the former).
@@ -150,12 +166,29 @@ def simulate(
     cutbacks_in_row = 0
     history: list[dict] = []
     snapshots = [state]
-    peak = [-np.inf, -np.inf]
-    chip, at_chip, chip_forces = False, None, (0.0, 0.0)
     emit = log or (lambda s: None)
     emit(", ".join(HISTORY_COLUMNS))
-    while state.advance < case.max_advance_mm - 1e-12 and not chip:
-        target = min(state.advance + step, case.max_advance_mm)
+    chips: list[ChipRecord] = []
+    first: dict = {}  # the first chip's peak and completing forces: the paper's quantities
+    peak = [-np.inf, -np.inf]  # since the start or the last chip
+    chip_start = 0.0  # advance at which the present chip began (0, or the last removal)
+    wanted, limit = case.chips_wanted, (case.cut_limit_mm if case.multi_chip else np.inf)
+    stop = "max_advance"
+    while True:
+        if state.advance >= chip_start + case.max_advance_mm - 1e-12:
+            stop = "max_advance"
+            break
+        if state.advance >= limit - 1e-12:
+            stop = "cut_length" if case.cut_length_mm is not None else "fine_zone"
+            break
+        target = min(state.advance + step, chip_start + case.max_advance_mm, limit)
+        if chips and state.n_active == 0 and cutbacks_in_row == 0:
+            # nothing touches the tool (after a chip): the workpiece is at rest, so the tool can
+            # move up to the nearest contact point's distance without touching anything
+            free = _free_advance(model, state, limit - state.advance)
+            target = min(
+                max(target, state.advance + free - 0.5 * case.increment_mm), chip_start + case.max_advance_mm, limit
+            )
         try:
             inc = _increment(model, state, committed_eq, committed_K, target, counters)
         except NewtonFailure as why:
@@ -178,9 +211,7 @@ def simulate(
         state, committed_eq, committed_K, chip = inc.state, inc.equilibrium, inc.stiffness, inc.chip
         fc, ft = state.forces
         peak = [max(peak[0], fc), max(peak[1], ft)]
-        if chip:
-            at_chip, chip_forces = state.advance, state.forces
-        row = history_row(state, failure, inc.iterations, inc.rel_residual, inc.loops)
+        row = history_row(state, failure, inc.iterations, inc.rel_residual, inc.loops, len(chips) + chip)
         history.append(row)
         emit(", ".join(f"{v:.6g}" if isinstance(v, float) else str(v) for v in row.values()))
         if counters.increments % max(1, case.output_every) == 0 or chip:
@@ -188,6 +219,65 @@ def simulate(
         if progress:
             progress(state, row)
         step = min(step * case.growth_factor, case.increment_mm)
+        if not chip:
+            continue
+        if not first:
+            first = {"peak": tuple(peak), "forces": state.forces, "advance": state.advance}
+        t = time.perf_counter()
+        gone = chip_points(model, state.damage, state.advance)
+        counters.times["assembly"] += time.perf_counter() - t
+        if len(chips) + 1 >= wanted:
+            area = float(model.region.weights[gone].sum())
+            chips.append(_record(len(chips) + 1, state, peak, area, int(gone.sum())))
+            stop = "chips"
+            break
+        if not gone.any():
+            # the path is complete but cuts nothing off yet: cut on, the next check decides
+            emit(f"# chip path complete at advance {state.advance:.6f} mm but no material cut off yet")
+            continue
+        t = time.perf_counter()
+        removal = remove_chip(model, state.u, state.damage, committed_K, inc.stiffness_damage, gone)
+        chips.append(_record(len(chips) + 1, state, peak, removal.area_mm2, removal.points))
+        emit(
+            f"# chip {len(chips)} removed at advance {state.advance:.6f} mm: {removal.points} integration points, "
+            f"{removal.area_mm2:.4g} mm^2, {int(removal.pinned_nodes.sum())} nodes left without support"
+        )
+        model, failure, committed_K = removal.model, removal.model.failure, removal.stiffness
+        counters.times["assembly"] += time.perf_counter() - t
+        kept = removal.kept_slaves
+        fresh = model.slave_points[len(kept) :]
+        fresh_rows = model.slave_rows[2 * len(kept) :]
+        base = replace(
+            state,
+            u=removal.u,
+            damage=removal.damage,
+            tangential=np.concatenate([state.tangential[kept], np.zeros(len(fresh))]),
+            slave_positions=np.vstack([state.slave_positions[kept], fresh + (fresh_rows @ removal.u).reshape(-1, 2)]),
+        )
+        # the remaining workpiece, re-equilibrated at the same advance without the chip
+        committed_eq = Equilibrium(
+            model, committed_K, _fresh_tangent(tangent, model, committed_K, counters, patterns), counters
+        )
+        try:
+            inc = _increment(model, base, committed_eq, committed_K, state.advance, counters)
+        except NewtonFailure as why:
+            raise ConvergenceError(
+                f"the workpiece did not come to equilibrium after chip {len(chips)} was removed at tool advance "
+                f"{state.advance:.6g} mm ({why}). Fix: lower increment_mm (now {case.increment_mm}) or "
+                f"contact_penalty (now {case.contact_penalty})"
+            ) from None
+        state, committed_eq, committed_K = inc.state, inc.equilibrium, inc.stiffness
+        if inc.chip:
+            # the failure that completed the chip already completes the next: the removal takes
+            # it at the next increment
+            emit(f"# a further chip path is complete right after chip {len(chips)}")
+        row = history_row(state, failure, inc.iterations, inc.rel_residual, inc.loops, len(chips))
+        history.append(row)
+        emit(", ".join(f"{v:.6g}" if isinstance(v, float) else str(v) for v in row.values()))
+        snapshots.append(state)
+        peak = list(state.forces)
+        chip_start = state.advance
+        step = case.increment_mm
     if snapshots[-1] is not state:
         snapshots.append(state)
     if patterns is not None:
@@ -197,23 +287,78 @@ def simulate(
         counters.factorizations += patterns.n_restored
         counters.times["factorization"] += patterns.restore_seconds
         counters.times["solve"] -= patterns.restore_seconds
-    final_forces = chip_forces if chip else state.forces
-    if not history:
-        peak = list(state.forces)
+    if first:
+        first_peak, first_forces = first["peak"], first["forces"]
+    else:
+        first_peak = tuple(peak) if history else state.forces
+        first_forces = state.forces
     return SimulationResult(
         model=model,
         final=state,
         history=history,
         snapshots=snapshots,
-        chip_complete=chip,
-        cutting_force=final_forces[0],
-        thrust_force=final_forces[1],
-        peak_cutting_force=peak[0],
-        peak_thrust_force=peak[1],
-        advance_at_chip=at_chip,
+        chip_complete=bool(first),
+        cutting_force=first_forces[0],
+        thrust_force=first_forces[1],
+        peak_cutting_force=first_peak[0],
+        peak_thrust_force=first_peak[1],
+        advance_at_chip=first.get("advance"),
         counters=counters,
         wall_time_s=time.perf_counter() - t_start,
+        chips=chips,
+        stop_reason=stop,
+        steady=steady_forces(history, chips),
     )
+
+
+def _record(index: int, state: State, peak, area: float, points: int) -> ChipRecord:
+    return ChipRecord(index, state.advance, area, points, state.forces[0], state.forces[1], peak[0], peak[1])
+
+
+def _free_advance(model: CuttingModel, state: State, most: float) -> float:
+    """How far the tool can move (+x, mm, at most `most`) before it touches a contact point of a
+    workpiece at rest: marched by the nearest point's distance, which the tool cannot close by
+    more than it moves."""
+    if model.n_slaves == 0:
+        return most
+    d, tol = 0.0, 0.01 * model.case.increment_mm
+    for _ in range(200):
+        gap = float(model.tool.query(state.slave_positions, state.advance + d).gap.min())
+        if gap <= tol or d >= most:
+            break
+        d += gap
+    return min(d, most)
+
+
+def _fresh_tangent(kind: str, model: CuttingModel, stiffness: sp.csr_matrix, counters: Counters, patterns):
+    """A tangent for a model whose stiffness and contact points a chip's removal changed: the
+    same sparsity pattern, so a low-rank tangent keeps the factorisation's analysis."""
+    if kind == "direct":
+        return DirectTangent(model, stiffness, counters)
+    return LowRankTangent(model, stiffness, counters, patterns)
+
+
+def steady_forces(history: list[dict], chips: list[ChipRecord]) -> dict | None:
+    """Mean and RMS of Fc and Ft over the advance after the first chip (N/mm), weighted by the
+    advance (each increment counts by its length), with the advance they cover; None before a
+    second chip has started."""
+    if not chips:
+        return None
+    a1 = chips[0].advance_mm
+    rows = [r for r in history if r["advance_mm"] >= a1]
+    # from the state after the first removal (the last row at a1) on
+    start = max(i for i, r in enumerate(rows) if r["advance_mm"] <= a1 + 1e-15)
+    rows = rows[start:]
+    a = np.array([r["advance_mm"] for r in rows])
+    if len(a) < 2 or a[-1] - a[0] <= 0:
+        return None
+    out = {"from_mm": float(a[0]), "to_mm": float(a[-1])}
+    for key, col in (("cutting", "Fc_N_per_mm"), ("thrust", "Ft_N_per_mm")):
+        f = np.array([r[col] for r in rows])
+        span = a[-1] - a[0]
+        out[f"mean_{key}_force"] = float(np.trapezoid(f, a) / span)
+        out[f"rms_{key}_force"] = float(np.sqrt(np.trapezoid(f**2, a) / span))
+    return out
 
 
 def _increment(
@@ -275,4 +420,4 @@ def _increment(
     # the damage the one that completed it.
     if chip:
         state = replace(state, damage=new)
-    return _Increment(state, eq, K, iterations, sol.relative_residual, loops, chip)
+    return _Increment(state, eq, K, iterations, sol.relative_residual, loops, chip, damage)

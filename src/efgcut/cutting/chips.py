@@ -1,0 +1,223 @@
+"""Consecutive chips: which material a completed chip consists of, and its removal from the model.
+
+When the failure model reports a complete chip, the chip is found on the connectivity graph of
+the chip zone, in the uncut layer (above the cutting plane): the broken points (those the chip
+test counts) connected to the tool tip and to the free surface, and whatever part of the layer
+they cut off from the rest of it (the part that reaches the far end of the fine zone). Under the
+paper's instant degradation the failure that completes a chip is a wide zone rather than a line
+(at 4,000 nodes the broken zone reaches 0.45, 0.57 and 0.70 mm ahead of the tip at theta 15, 45
+and 90 when the first chip completes), so the chip is that zone: material that has lost its
+stiffness along the fibres or in shear and no longer holds the layer together.
+
+Removing the chip (`remove_chip`) is done on the fixed cloud rather than by deleting nodes:
+
+- the chip's integration points get zero weight: they drop out of the stiffness (their current,
+  damaged contribution is subtracted), of the nonlocal averages and of every later failure check;
+- its contact points go, and the new free surfaces (the crack face that is the next step, the
+  machined surface under the chip) get new contact points, halfway between a removed and a
+  remaining integration point;
+- nodes whose support now covers no remaining integration point carry nothing and are pinned
+  (u = 0, a diagonal entry, no coupling); nodes inside the chip whose supports still reach
+  remaining material stay, as parameters of the remaining field, exactly as nodes at any EFG free
+  boundary have supports that reach out of the body.
+
+The shape functions of the remaining points are therefore unchanged, and none needs rebuilding:
+rebuilding them without the chip's nodes would leave the points on the new, irregular surface
+with nodes on one side only, where the moment matrix of a d_max = 1.5 cloud goes singular. There
+is no coupling across the crack because there is nothing left across it, no spurious stiffness
+because the chip's points carry none, and no singular stiffness because every remaining degree
+of freedom is either supported by remaining points or pinned (`check_supported`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.spatial import cKDTree
+
+from ..assembly import vector_operator
+from ..material import SEPARATION
+from ..shape.mls import shape_functions
+from .failure import DamageState, stiffness_change
+from .model import CuttingModel
+
+#: slave_kind of the contact points on the surfaces a removed chip leaves (see model.SLAVE_KINDS)
+NEW_SURFACE = 3
+
+
+@dataclass(frozen=True)
+class ChipRecord:
+    """One completed chip."""
+
+    index: int  # 1, 2, ...
+    advance_mm: float  # tool advance at which it completed
+    area_mm2: float  # material removed with it, mm^2 per mm of thickness
+    points: int  # integration points removed with it
+    cutting_force: float  # forces that completed it, N/mm
+    thrust_force: float
+    peak_cutting_force: float  # largest forces while it formed (since the previous chip), N/mm
+    peak_thrust_force: float
+
+    def as_dict(self) -> dict:
+        return {
+            "chip": self.index,
+            "advance_mm": self.advance_mm,
+            "area_mm2": self.area_mm2,
+            "points": self.points,
+            "cutting_force": self.cutting_force,
+            "thrust_force": self.thrust_force,
+            "peak_cutting_force": self.peak_cutting_force,
+            "peak_thrust_force": self.peak_thrust_force,
+        }
+
+
+def current_points(model: CuttingModel, u: np.ndarray) -> np.ndarray:
+    """(n_ip, 2) deformed positions of the integration points."""
+    return model.region.points + (vector_operator(model.region.phi) @ u).reshape(-1, 2)
+
+
+def chip_points(model: CuttingModel, damage: DamageState, advance: float) -> np.ndarray:
+    """(n_ip,) the integration points a completed chip consists of: in the uncut layer, the broken
+    points connected to the tool tip and to the free surface, and the layer material they cut off
+    from the rest of the layer (none if nothing links the tip to the surface)."""
+    zone, region, case = model.zone, model.region, model.case
+    ip = region.points
+    removed = damage.removed if damage.removed is not None else np.zeros(region.n_points, bool)
+    layer = zone.chip_zone & (ip[:, 1] > zone.y_cut) & ~removed
+    near = zone.near_tip(ip, advance)
+    separated = (damage.modes & SEPARATION) > 0
+    labels = zone.graph.components(layer & (model.failure.broken(damage) | near))
+    linked = np.intersect1d(labels[layer & (near | separated)], labels[layer & zone.top_points])
+    path = np.isin(labels, linked[linked >= 0]) & layer
+    if not path.any():
+        return path
+    free = layer & ~path
+    labels = zone.graph.components(free)
+    far = free & (ip[:, 0] > zone.x_tip + case.fine_ahead_mm - 3.0 * zone.h_fine)
+    rest = np.isin(labels, np.unique(labels[far])) & free
+    return layer & ~rest
+
+
+@dataclass(frozen=True)
+class Removal:
+    """The model, state and stiffness after a chip's removal."""
+
+    model: CuttingModel
+    u: np.ndarray
+    damage: DamageState
+    stiffness: sp.csr_matrix
+    kept_slaves: np.ndarray  # indices into the old contact points of those that stay
+    pinned_nodes: np.ndarray  # (n_nodes,) bool
+    area_mm2: float
+    points: int
+
+
+def active_nodes(model_region, removed: np.ndarray) -> np.ndarray:
+    """(n_nodes,) whether a node's support covers a remaining integration point."""
+    phi = model_region.phi
+    rows = np.flatnonzero(~removed)
+    return np.asarray(abs(phi[rows]).sum(axis=0)).ravel() > 0
+
+
+def remove_chip(
+    model: CuttingModel,
+    u: np.ndarray,
+    damage: DamageState,
+    K: sp.csr_matrix,
+    K_damage: DamageState,
+    chip: np.ndarray,
+) -> Removal:
+    """Take the chip's points (chip: (n_ip,) bool) out of the model; see the module docstring.
+    damage: the state that completed the chip; K: the committed stiffness, which is that of
+    K_damage (the failure check that completes a chip is not re-equilibrated)."""
+    region, zone = model.region, model.zone
+    before = damage.removed if damage.removed is not None else np.zeros(region.n_points, bool)
+    newly = chip & ~before
+    points = np.flatnonzero(newly)
+    area = float(region.weights[points].sum())
+    # the stiffness of the remaining points at the completing state, and none at the chip's
+    lagging = np.setdiff1d(model.failure.changed_points(K_damage, damage), points)
+    D_new = model.failure.point_stiffness(damage, lagging)
+    data = K.data
+    if lagging.size:
+        data = (
+            data
+            + stiffness_change(
+                region, model.pattern, lagging, model.failure.point_stiffness(K_damage, lagging), D_new
+            ).data
+        )
+    D = model.failure.point_stiffness(K_damage, points)
+    data = data + stiffness_change(region, model.pattern, points, D, np.zeros_like(D)).data
+    removed = before | newly
+    new_region = replace(region, weights=np.where(removed, 0.0, region.weights))
+    active = active_nodes(region, removed)
+    pinned_dof = np.repeat(~active, 2)
+    rows = np.repeat(np.arange(K.shape[0]), np.diff(K.indptr))
+    cols = K.indices
+    coupled = pinned_dof[rows] | pinned_dof[cols]
+    scale = float(np.median(np.abs(data[rows == cols])))
+    data = np.where(coupled, 0.0, data)
+    data = np.where(coupled & (rows == cols), scale, data)
+    stiffness = model.pattern.matrix(data)
+    u = np.where(pinned_dof, 0.0, u)
+
+    # contact points: the old ones off the chip stay; new ones on the surfaces it leaves
+    owner = cKDTree(region.points).query(model.slave_points)[1]
+    kept = np.flatnonzero(~removed[owner])
+    surface = _new_surface_points(zone.graph.adjacency, region.points, newly, removed, zone.h_fine)
+    new_rows = _rows_on_active_nodes(region, surface, active)
+    old_rows = _rows_on_active_nodes(region, model.slave_points[kept], active)
+    slave_points = np.vstack([model.slave_points[kept], surface])
+    slave_kind = np.concatenate([model.slave_kind[kept], np.full(len(surface), NEW_SURFACE)])
+    slave_rows = vector_operator(sp.vstack([old_rows, new_rows]).tocsr())
+
+    # broken points next to the removed ones are the new surfaces' failure: the next chip's test
+    # does not count them
+    near = removed.astype(float)
+    for _ in range(2):
+        near = near + zone.graph.adjacency @ near
+    settled = model.failure.broken(damage) & (near > 0) & ~removed
+    if damage.settled is not None:
+        settled |= damage.settled & ~removed
+    new_damage = replace(damage, removed=removed, settled=settled)
+    new_model = replace(
+        model,
+        region=new_region,
+        failure=model.failure.rebuilt(new_region),
+        slave_points=slave_points,
+        slave_kind=slave_kind,
+        slave_rows=slave_rows,
+    )
+    return Removal(new_model, u, new_damage, stiffness, kept, ~active, area, int(points.size))
+
+
+def _new_surface_points(adjacency, points, newly, removed, h_fine) -> np.ndarray:
+    """Contact points on the surfaces a chip leaves: midpoints of the graph's edges from a newly
+    removed to a remaining point, thinned to about one per half finest cell."""
+    A = adjacency.tocoo()
+    across = newly[A.row] & ~removed[A.col]
+    mid = 0.5 * (points[A.row[across]] + points[A.col[across]])
+    if len(mid) == 0:
+        return np.zeros((0, 2))
+    key = np.floor(mid / (0.5 * h_fine)).astype(np.int64)
+    _, first = np.unique(key, axis=0, return_index=True)
+    return mid[np.sort(first)]
+
+
+def _rows_on_active_nodes(region, points: np.ndarray, active: np.ndarray) -> sp.csr_matrix:
+    """(n, n_nodes) MLS shape functions at points from the active nodes only (pinned nodes carry
+    nothing, so a contact point must not lean on them)."""
+    if len(points) == 0:
+        return sp.csr_matrix((0, region.n_nodes))
+    idx = np.flatnonzero(active)
+    sf = shape_functions(points, region.nodes[idx], region.radii[idx], region.weight, region.support, False)
+    local = sf.sparse().tocoo()
+    return sp.csr_matrix((local.data, (local.row, idx[local.col])), shape=(len(points), region.n_nodes))
+
+
+def check_supported(stiffness: sp.csr_matrix, pinned_nodes: np.ndarray) -> None:
+    """Raise AssertionError if a degree of freedom has no stiffness (for the tests)."""
+    diag = stiffness.diagonal()
+    assert np.all(diag > 0), f"{int((diag <= 0).sum())} degrees of freedom without stiffness"
