@@ -69,3 +69,12 @@ def test_forces_match_the_golden_values(golden, name):
         assert got["advance_at_chip_mm"] == pytest.approx(expected["advance_at_chip_mm"], rel=1e-9)
     for key in FORCE_KEYS:
         assert got[key] == pytest.approx(expected[key], rel=RTOL, abs=ATOL), key
+
+
+def test_one_chip_asked_for_is_the_golden_first_chip(golden):
+    """chips = 1 given explicitly is the first-chip run the golden values pin."""
+    settings = CASES["nonlocal-coarse-theta90"]
+    got = _measure({**settings, "chips": 1})
+    for key in FORCE_KEYS:
+        assert got[key] == pytest.approx(golden["nonlocal-coarse-theta90"][key], rel=RTOL, abs=ATOL), key
+    assert got["increments"] == golden["nonlocal-coarse-theta90"]["increments"]

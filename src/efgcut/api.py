@@ -67,22 +67,22 @@ class CuttingResult:
 
     @property
     def cutting_force(self) -> float:
-        """Fc at chip completion, N/mm."""
+        """Fc at the first chip's completion, N/mm."""
         return self.raw.cutting_force
 
     @property
     def thrust_force(self) -> float:
-        """Ft at chip completion, N/mm."""
+        """Ft at the first chip's completion, N/mm."""
         return self.raw.thrust_force
 
     @property
     def peak_cutting_force(self) -> float:
-        """Largest Fc over the run, N/mm."""
+        """Largest Fc until the first chip completed, N/mm."""
         return self.raw.peak_cutting_force
 
     @property
     def peak_thrust_force(self) -> float:
-        """Largest Ft over the run, N/mm."""
+        """Largest Ft until the first chip completed, N/mm."""
         return self.raw.peak_thrust_force
 
     @property
@@ -94,6 +94,31 @@ class CuttingResult:
     def chip_complete(self) -> bool:
         """Whether the first chip completed before `max_advance_mm`."""
         return self.raw.chip_complete
+
+    @property
+    def chips(self) -> list[dict]:
+        """The chips cut, in order: advance at completion (mm), area removed (mm^2 per mm of
+        width), integration points removed, forces at completion and peak forces (N/mm)."""
+        return [chip.as_dict() for chip in self.raw.chips]
+
+    @property
+    def n_chips(self) -> int:
+        return len(self.raw.chips)
+
+    @property
+    def mean_cutting_force(self) -> float | None:
+        """Fc averaged over the advance after the first chip, N/mm (None for a single chip)."""
+        return self.raw.steady["mean_cutting_force"] if self.raw.steady else None
+
+    @property
+    def mean_thrust_force(self) -> float | None:
+        """Ft averaged over the advance after the first chip, N/mm (None for a single chip)."""
+        return self.raw.steady["mean_thrust_force"] if self.raw.steady else None
+
+    @property
+    def stop_reason(self) -> str:
+        """Why the cut ended: "chips", "max_advance", "cut_length" or "fine_zone"."""
+        return self.raw.stop_reason
 
     @property
     def wall_time_s(self) -> float:
@@ -145,7 +170,9 @@ def simulate(
     log: Callable[[str], None] | None = None,
     **settings,
 ) -> CuttingResult:
-    """Simulate one cut until the first chip is complete (or `max_advance_mm`).
+    """Simulate one cut until the first chip is complete (or `max_advance_mm`), or with
+    `chips` / `cut_length_mm` on through consecutive chips (`result.chips`,
+    `result.mean_cutting_force`).
 
     case: a `CuttingCase`, a dict of its settings, an already built `CuttingModel` (reused as is,
     e.g. to rerun without rebuilding), or nothing for the defaults. Keyword settings override the

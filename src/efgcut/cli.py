@@ -309,7 +309,8 @@ def run(
     vtk: bool = typer.Option(True, "--vtk/--no-vtk", help="Write the ParaView collection."),
     quiet: bool = typer.Option(False, "--quiet", help="No progress bar."),
 ) -> None:
-    """Simulate orthogonal cutting until the first chip is complete; print Fc and Ft."""
+    """Simulate orthogonal cutting until the first chip is complete (or --chips / --cut-length
+    consecutive chips); print Fc and Ft."""
     from .cutting.config import load_config, make_case
     from .cutting.run import check_run_folder, default_run_folder, run_case
     from .studies.grid import parse_setting
@@ -332,16 +333,40 @@ def run(
     check_run_folder(folder)
     result, data = run_case(case, folder, show_progress=not quiet, vtk=vtk)
     state = "chip complete" if result.chip_complete else "NO chip by max_advance_mm"
+    if case.multi_chip:
+        state = f"{len(result.chips)} chip(s), cut ended by {STOP_REASONS[result.stop_reason]}"
     console.print(
         f"[bold]{state}[/] at tool advance {result.final.advance * 1000:.2f} µm, "
         f"{data['n_nodes']} nodes, {data['n_increments']} increments, {data['wall_time_s']:.1f} s"
     )
     console.print(
-        f"cutting force Fc = [bold]{result.cutting_force:.2f}[/] N/mm   "
+        f"{'first chip: ' if case.multi_chip else ''}cutting force Fc = [bold]{result.cutting_force:.2f}[/] N/mm   "
         f"thrust force Ft = [bold]{result.thrust_force:.2f}[/] N/mm"
         f"   (peaks {result.peak_cutting_force:.2f} / {result.peak_thrust_force:.2f})"
     )
+    if result.steady:
+        s = result.steady
+        console.print(
+            f"after the first chip ({s['from_mm'] * 1000:.1f}-{s['to_mm'] * 1000:.1f} µm): mean Fc = "
+            f"[bold]{s['mean_cutting_force']:.2f}[/] N/mm, mean Ft = [bold]{s['mean_thrust_force']:.2f}[/] N/mm "
+            f"(RMS {s['rms_cutting_force']:.2f} / {s['rms_thrust_force']:.2f})"
+        )
+    deep = data["subsurface_damage_depth_mm"]["any"]
+    if deep["max_mm"] > 0:
+        console.print(
+            f"damage below the machined surface: {deep['max_mm'] * 1000:.0f} µm deep at most, "
+            f"{deep['mean_mm'] * 1000:.0f} µm on average"
+        )
     say(f"results in {folder}")
+
+
+#: How a cut ended (SimulationResult.stop_reason), in words.
+STOP_REASONS = {
+    "chips": "the chips asked for",
+    "max_advance": "a chip not completing within max_advance_mm",
+    "cut_length": "cut_length_mm",
+    "fine_zone": "the end of the fine zone (raise fine_ahead_mm to cut further)",
+}
 
 
 @app.command()

@@ -37,10 +37,10 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.spatial import cKDTree
 
-from ..assembly import vector_operator
+from ..assembly import assemble_stiffness, vector_operator
 from ..material import SEPARATION
 from ..shape.mls import shape_functions
-from .failure import DamageState, stiffness_change
+from .failure import DamageState
 from .model import CuttingModel
 
 #: slave_kind of the contact points on the surfaces a removed chip leaves (see model.SLAVE_KINDS)
@@ -114,11 +114,17 @@ class Removal:
     points: int
 
 
-def active_nodes(model_region, removed: np.ndarray) -> np.ndarray:
-    """(n_nodes,) whether a node's support covers a remaining integration point."""
-    phi = model_region.phi
-    rows = np.flatnonzero(~removed)
-    return np.asarray(abs(phi[rows]).sum(axis=0)).ravel() > 0
+#: A node whose shape function is below this at every remaining integration point is pinned: it
+#: holds almost nothing, and its stiffness (of the order of the square of that share) would make
+#: the matrix nearly singular.
+MIN_NODE_SHARE = 0.02
+
+
+def active_nodes(region, removed: np.ndarray) -> np.ndarray:
+    """(n_nodes,) whether a node still carries a share of the remaining material: its shape
+    function reaches MIN_NODE_SHARE at a remaining integration point."""
+    phi = region.phi[np.flatnonzero(~removed)]
+    return np.asarray(abs(phi).max(axis=0).todense()).ravel() >= MIN_NODE_SHARE
 
 
 def remove_chip(
@@ -126,40 +132,31 @@ def remove_chip(
     u: np.ndarray,
     damage: DamageState,
     K: sp.csr_matrix,
-    K_damage: DamageState,
     chip: np.ndarray,
 ) -> Removal:
     """Take the chip's points (chip: (n_ip,) bool) out of the model; see the module docstring.
-    damage: the state that completed the chip; K: the committed stiffness, which is that of
-    K_damage (the failure check that completes a chip is not re-equilibrated)."""
+    damage: the state that completed the chip (its stiffness is assembled anew; K gives only the
+    pattern)."""
     region, zone = model.region, model.zone
     before = damage.removed if damage.removed is not None else np.zeros(region.n_points, bool)
     newly = chip & ~before
     points = np.flatnonzero(newly)
     area = float(region.weights[points].sum())
-    # the stiffness of the remaining points at the completing state, and none at the chip's
-    lagging = np.setdiff1d(model.failure.changed_points(K_damage, damage), points)
-    D_new = model.failure.point_stiffness(damage, lagging)
-    data = K.data
-    if lagging.size:
-        data = (
-            data
-            + stiffness_change(
-                region, model.pattern, lagging, model.failure.point_stiffness(K_damage, lagging), D_new
-            ).data
-        )
-    D = model.failure.point_stiffness(K_damage, points)
-    data = data + stiffness_change(region, model.pattern, points, D, np.zeros_like(D)).data
     removed = before | newly
     new_region = replace(region, weights=np.where(removed, 0.0, region.weights))
+    # Reassembled rather than the chip's share subtracted: subtraction leaves round-off of both
+    # signs on the degrees of freedom the chip alone supported, which makes the matrix indefinite.
+    K_elastic = assemble_stiffness(new_region, model.failure.point_stiffness(damage))
+    data = model.pattern.data_of((K_elastic + model.supports_stiffness).tocsr())
     active = active_nodes(region, removed)
     pinned_dof = np.repeat(~active, 2)
     rows = np.repeat(np.arange(K.shape[0]), np.diff(K.indptr))
     cols = K.indices
     coupled = pinned_dof[rows] | pinned_dof[cols]
-    scale = float(np.median(np.abs(data[rows == cols])))
+    diagonal = rows == cols
+    scale = float(np.median(np.abs(data[diagonal & ~coupled])))
     data = np.where(coupled, 0.0, data)
-    data = np.where(coupled & (rows == cols), scale, data)
+    data = np.where(coupled & diagonal, scale, data)
     stiffness = model.pattern.matrix(data)
     u = np.where(pinned_dof, 0.0, u)
 

@@ -49,6 +49,7 @@ class CuttingModel:
     zone: CuttingZone
     failure: FailureModel
     ip_spacing: np.ndarray  # (n_ip,) size of each integration point's share of its cell, mm
+    supports_stiffness: sp.csr_matrix | None = None  # the supports' penalty terms alone
     timings: dict = field(default_factory=dict, compare=False)
 
     @property
@@ -147,6 +148,7 @@ def build_model(case: CuttingCase) -> CuttingModel:
         zone=zone,
         failure=failure,
         ip_spacing=ip_spacing,
+        supports_stiffness=K_bc.tocsr(),
         timings=timings,
     )
 

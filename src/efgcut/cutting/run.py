@@ -129,6 +129,10 @@ def run_case(
                 f"# chip complete: {result.chip_complete} at advance {result.advance_at_chip}; "
                 f"Fc {result.cutting_force:.4g} N/mm, Ft {result.thrust_force:.4g} N/mm"
             )
+            if case.multi_chip:
+                emit(
+                    f"# {len(result.chips)} chip(s), stopped by {result.stop_reason}; after the first: {result.steady}"
+                )
         data = write_run(result, folder, time.perf_counter() - t0, vtk=vtk, figures=figures)
     except BaseException as err:
         if isinstance(err, Exception):
@@ -157,14 +161,16 @@ def _simulate(model, emit, show_progress: bool) -> SimulationResult:
         TextColumn("ETA"),
         TimeRemainingColumn(),
     ]
+    # the bar runs to the advance at which the cut stops at the latest
+    total = case.cut_limit_mm if case.multi_chip else case.max_advance_mm
     with Progress(*columns, transient=False) as bar:
-        task = bar.add_task("cut", total=case.max_advance_mm, fc=0.0, ft=0.0)
+        task = bar.add_task("cut", total=total, fc=0.0, ft=0.0)
         result = simulate(
             model,
             progress=lambda s, row: bar.update(task, completed=s.advance, fc=s.forces[0], ft=s.forces[1]),
             log=emit,
         )
-        bar.update(task, completed=case.max_advance_mm if result.chip_complete else result.final.advance)
+        bar.update(task, completed=total if result.stop_reason == "chips" else result.final.advance)
     return result
 
 

@@ -77,6 +77,9 @@ class SimulationResult:
     stop_reason: str = "max_advance"
     #: mean and RMS forces after the first chip (see steady_forces), None for a single chip
     steady: dict | None = None
+    #: the model as the cut left it (`model` is the one built: the same cloud, with the removed
+    #: chips' points at zero weight and the contact points of the surfaces they left)
+    final_model: CuttingModel | None = None
 
 
 #: Columns of history.csv and of the run log, in order; `history_row` fills them.
@@ -150,6 +153,7 @@ def simulate(
     or "direct" (refactorise the full tangent at every Newton iteration, to check the former).
     """
     t_start = time.perf_counter()
+    built = model
     case, failure = model.case, model.failure
     counters = Counters()
     state = State(
@@ -236,7 +240,7 @@ def simulate(
             emit(f"# chip path complete at advance {state.advance:.6f} mm but no material cut off yet")
             continue
         t = time.perf_counter()
-        removal = remove_chip(model, state.u, state.damage, committed_K, inc.stiffness_damage, gone)
+        removal = remove_chip(model, state.u, state.damage, committed_K, gone)
         chips.append(_record(len(chips) + 1, state, peak, removal.area_mm2, removal.points))
         emit(
             f"# chip {len(chips)} removed at advance {state.advance:.6f} mm: {removal.points} integration points, "
@@ -293,7 +297,7 @@ def simulate(
         first_peak = tuple(peak) if history else state.forces
         first_forces = state.forces
     return SimulationResult(
-        model=model,
+        model=built,
         final=state,
         history=history,
         snapshots=snapshots,
@@ -308,6 +312,7 @@ def simulate(
         chips=chips,
         stop_reason=stop,
         steady=steady_forces(history, chips),
+        final_model=model,
     )
 
 

@@ -34,8 +34,13 @@ def forces_figure(result, path: Path) -> None:
     fig, ax = plt.subplots(figsize=(6.4, 4.0))
     ax.plot(adv, fc, "-o", ms=2.5, label="cutting force $F_c$")
     ax.plot(adv, ft, "-s", ms=2.5, label="thrust force $F_t$")
-    if result.chip_complete:
-        ax.axvline(result.advance_at_chip, color="0.5", ls="--", lw=1, label="chip complete")
+    for k, chip in enumerate(result.chips):
+        ax.axvline(chip.advance_mm, color="0.5", ls="--", lw=1, label="chip complete" if k == 0 else None)
+    if result.steady:
+        s = result.steady
+        for key, colour in (("cutting", "C0"), ("thrust", "C1")):
+            ax.hlines(s[f"mean_{key}_force"], s["from_mm"], s["to_mm"], colors=colour, linestyles=":", lw=1.5)
+        ax.plot([], [], "k:", label="mean after the first chip")
     ax.set_xlabel("tool advance (mm)")
     ax.set_ylabel("force per unit width (N/mm)")
     ax.set_title(f"rake {c.rake_deg:g}°, fibres {c.fibre_angle_deg:g}°, depth {c.depth_mm:g} mm")
@@ -69,6 +74,8 @@ def damage_figure(result, path: Path, magnify: float = 1.0) -> None:
     ax.set_xlabel("x (mm)")
     ax.set_ylabel("y (mm)")
     status = "chip complete" if result.chip_complete else "no chip yet"
+    if len(result.chips) > 1:
+        status = f"{len(result.chips)} chips"
     ax.set_title(f"failure modes at advance {state.advance * 1000:.1f} µm ({status}), displacements x{magnify:g}")
     ax.legend(loc="lower right", fontsize=7, markerscale=3)
     _save(fig, path)

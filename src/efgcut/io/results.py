@@ -15,10 +15,14 @@ from .atomic import write_csv_atomic, write_json_atomic
 from .plots import damage_figure, forces_figure
 from .vtk import VtkWriter
 
+#: Mean and RMS forces after the first chip in summary.json (N/mm).
+STEADY_KEYS = ("mean_cutting_force", "mean_thrust_force", "rms_cutting_force", "rms_thrust_force")
+
 
 def summary(result, wall_time_s: float) -> dict:
     m = result.model
     c = result.counters
+    steady = result.steady or {}
     return {
         "efgcut_version": __version__,
         "inputs": m.case.model_dump(mode="json"),
@@ -29,6 +33,13 @@ def summary(result, wall_time_s: float) -> dict:
         "force_units": "N/mm (per unit cutting width); Fc along +x, Ft along -y, on the workpiece",
         "tool_advance_at_chip": result.advance_at_chip,
         "chip_complete": result.chip_complete,
+        # consecutive chips: each chip, and the forces averaged over the advance after the first
+        # (None for a single chip); why the cut ended
+        "n_chips": len(result.chips),
+        "chips": [chip.as_dict() for chip in result.chips],
+        **{key: steady.get(key) for key in STEADY_KEYS},
+        "steady_advance_mm": [steady["from_mm"], steady["to_mm"]] if result.steady else None,
+        "stop_reason": result.stop_reason,
         # below the cutting plane, from the final state (per mode; depths in mm)
         "subsurface_damage_depth_mm": subsurface_damage(
             m.region.points, result.final.modes, m.workpiece.y_cut, m.case.plane_spacing

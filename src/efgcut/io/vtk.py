@@ -12,6 +12,7 @@ import numpy as np
 
 from ..assembly import strains, stresses
 from ..assembly.region import vector_operator
+from ..cutting.chips import active_nodes
 from ..material import LONGITUDINAL, SEPARATION, SHEAR, TRANSVERSE
 from .atomic import write_text_atomic
 
@@ -44,6 +45,15 @@ def mode_code(modes: np.ndarray) -> np.ndarray:
     return code
 
 
+def _vertices(points: np.ndarray, keep: np.ndarray, data: dict) -> meshio.Mesh:
+    """A mesh of vertex cells at the kept points, with their share of each point-data array."""
+    return meshio.Mesh(
+        _points3(points[keep]),
+        [("vertex", np.arange(int(keep.sum()))[:, None])],
+        point_data={name: values[keep] for name, values in data.items()},
+    )
+
+
 class VtkWriter:
     """Writes snapshots of a simulation into folder/vtk and the collection folder/results.pvd."""
 
@@ -72,11 +82,14 @@ class VtkWriter:
         u_nodes = (self._node_disp @ state.u).reshape(-1, 2)
         eps_nodes = (self._node_strain @ state.u).reshape(-1, 3)
         sig_nodes = stresses(D_nodes, eps_nodes)
-        vertex = [("vertex", np.arange(region.n_nodes)[:, None])]
-        work = meshio.Mesh(
-            _points3(region.nodes),
-            vertex,
-            point_data={
+        # removed chips are gone: their integration points, and the nodes that hold nothing else
+        removed = state.damage.removed
+        keep_ip = np.ones(region.n_points, bool) if removed is None else ~removed
+        keep_node = np.ones(region.n_nodes, bool) if removed is None else active_nodes(region, removed)
+        work = _vertices(
+            region.nodes,
+            keep_node,
+            {
                 "displacement": _points3(u_nodes),
                 "stress_xx": sig_nodes[:, 0],
                 "stress_yy": sig_nodes[:, 1],
@@ -86,10 +99,10 @@ class VtkWriter:
         )
         sig_ip = stresses(D_ip, strains(m.region, state.u))
         s_mat = m.material.to_material_axes(sig_ip)
-        ips = meshio.Mesh(
-            _points3(region.points),
-            [("vertex", np.arange(region.n_points)[:, None])],
-            point_data={
+        ips = _vertices(
+            region.points,
+            keep_ip,
+            {
                 "displacement": _points3((self._ip_disp @ state.u).reshape(-1, 2)),
                 "stress_xx": sig_ip[:, 0],
                 "stress_yy": sig_ip[:, 1],

@@ -1,0 +1,132 @@
+"""Consecutive chips: what a chip consists of, its removal, and the forces after the first chip."""
+
+import numpy as np
+import pytest
+from scipy.spatial import cKDTree
+
+from efgcut.assembly import assemble_stiffness
+from efgcut.cutting.chips import NEW_SURFACE, active_nodes, chip_points, remove_chip
+from efgcut.cutting.config import make_case
+from efgcut.cutting.model import build_model
+from efgcut.cutting.simulation import simulate, steady_forces
+from efgcut.errors import SettingError
+from efgcut.solver import factorize
+
+
+@pytest.fixture(scope="module")
+def first_chip():
+    """A coarse theta 45 cut to its first chip, and that chip's removal."""
+    model = build_model(make_case(nodes=1200, fibre_angle_deg=45.0))
+    result = simulate(model)
+    assert result.chip_complete
+    state = result.final
+    chip = chip_points(model, state.damage, state.advance)
+    removal = remove_chip(model, state.u, state.damage, model.stiffness_intact, chip)
+    return model, state, chip, removal
+
+
+def test_the_chip_is_layer_material_on_the_tool(first_chip):
+    model, state, chip, _ = first_chip
+    ip = model.region.points
+    assert chip.sum() > 50
+    assert np.all(ip[chip, 1] > model.zone.y_cut), "nothing below the cutting plane leaves with a chip"
+    near_tip = model.zone.near_tip(ip, state.advance)
+    assert np.any(chip & near_tip) and np.any(chip & model.zone.top_points)
+
+
+def test_removal_leaves_every_degree_of_freedom_supported_and_the_stiffness_regular(first_chip):
+    model, _, chip, removal = first_chip
+    K = removal.stiffness
+    assert np.all(K.diagonal() > 0)
+    # the remaining stiffness is that of the remaining points alone: positive definite
+    factor = factorize(K.tocsc(), "superlu", symmetric=False)
+    x = np.asarray(factor.solve(np.ones(K.shape[0]))).ravel()
+    assert np.all(np.isfinite(x))
+    assert np.linalg.norm(K @ x - 1.0) < 1e-8 * np.sqrt(K.shape[0])
+    # pinned nodes are exactly those that hold no remaining material
+    assert np.array_equal(removal.pinned_nodes, ~active_nodes(model.region, removal.damage.removed))
+    pinned = np.repeat(removal.pinned_nodes, 2)
+    assert pinned.any()
+    off = K[pinned][:, ~pinned]
+    assert off.nnz == 0 or np.abs(off.data).max() == 0.0
+
+
+def test_a_removed_chip_carries_no_load_and_no_contact(first_chip):
+    model, state, chip, removal = first_chip
+    new = removal.model
+    # no stiffness at the chip's points: their weights are zero in the region every later
+    # assembly, failure check and average uses
+    assert np.all(new.region.weights[chip] == 0.0)
+    assert np.all(new.region.weights[~chip] == model.region.weights[~chip])
+    D = new.failure.point_stiffness(removal.damage)
+    only_chip = assemble_stiffness(new.region, np.where(chip[:, None, None], D, 0.0))
+    assert abs(only_chip).max() == 0.0
+    # no contact point lies in the chip; new ones sit on the surfaces it leaves
+    fresh = new.slave_kind == NEW_SURFACE
+    assert fresh.sum() > 10
+    owner = cKDTree(model.region.points).query(new.slave_points[~fresh])[1]
+    assert not chip[owner].any()
+    # the new ones lie between the chip and the workpiece, no nearer the chip than the workpiece
+    ip = model.region.points
+    to_chip = cKDTree(ip[chip]).query(new.slave_points[fresh])[0]
+    to_rest = cKDTree(ip[~chip]).query(new.slave_points[fresh])[0]
+    assert np.all(to_rest <= to_chip * (1 + 1e-9))
+    # no contact point leans on a pinned node
+    rows = new.slave_rows[:, np.repeat(removal.pinned_nodes, 2)]
+    assert rows.nnz == 0 or np.abs(rows.data).max() == 0.0
+    # the chip's failure modes are frozen: a later check cannot change them
+    later = new.failure.evaluate(removal.u * 3.0, state.advance, removal.damage)
+    assert np.array_equal(later.modes[chip], removal.damage.modes[chip])
+
+
+def test_the_next_chip_does_not_count_the_failure_the_last_one_left(first_chip):
+    model, state, _, removal = first_chip
+    # right after the removal, at the same advance, the chip test starts afresh
+    assert not removal.model.failure.chip_complete(removal.damage, state.advance)
+    assert removal.damage.settled.any()
+
+
+def test_a_multi_chip_cut_forms_its_chips_and_reports_forces_after_the_first():
+    case = make_case(nodes=1200, fibre_angle_deg=45.0, chips=2)
+    result = simulate(build_model(case))
+    assert len(result.chips) == 2 and result.stop_reason == "chips"
+    first, second = result.chips
+    assert first.advance_mm < second.advance_mm
+    assert first.area_mm2 > 0 and second.area_mm2 > 0
+    assert result.peak_cutting_force == pytest.approx(first.peak_cutting_force)
+    assert result.steady is not None
+    assert result.steady["from_mm"] == pytest.approx(first.advance_mm)
+    assert result.steady["to_mm"] == pytest.approx(second.advance_mm)
+    assert np.isfinite(result.steady["mean_cutting_force"])
+    assert result.history[-1]["chips"] == 2
+    # the removed chip's points have left the final state and the model
+    assert result.final.damage.removed.sum() >= first.points
+
+
+def test_steady_forces_are_advance_weighted():
+    rows = [
+        {"advance_mm": 0.0, "Fc_N_per_mm": 0.0, "Ft_N_per_mm": 0.0},
+        {"advance_mm": 1.0, "Fc_N_per_mm": 10.0, "Ft_N_per_mm": 1.0},  # first chip completes
+        {"advance_mm": 1.0, "Fc_N_per_mm": 0.0, "Ft_N_per_mm": 0.0},  # after its removal
+        {"advance_mm": 2.0, "Fc_N_per_mm": 4.0, "Ft_N_per_mm": 2.0},
+        {"advance_mm": 4.0, "Fc_N_per_mm": 4.0, "Ft_N_per_mm": 2.0},
+    ]
+
+    class Chip:
+        advance_mm = 1.0
+
+    out = steady_forces(rows, [Chip()])
+    assert out["from_mm"] == 1.0 and out["to_mm"] == 4.0
+    assert out["mean_cutting_force"] == pytest.approx((2.0 + 8.0) / 3.0)
+    assert out["mean_thrust_force"] == pytest.approx((1.0 + 4.0) / 3.0)
+    # RMS from the trapezoids of the squared samples
+    assert out["rms_cutting_force"] == pytest.approx(np.sqrt((8.0 + 32.0) / 3.0))
+    assert steady_forces(rows, []) is None
+
+
+def test_a_cut_longer_than_the_fine_zone_is_refused_with_the_fix():
+    with pytest.raises(SettingError, match="fine_ahead_mm"):
+        make_case(cut_length_mm=1.5)
+    assert make_case(cut_length_mm=1.0).chips_wanted == np.inf
+    assert make_case().chips_wanted == 1 and not make_case().multi_chip
+    assert make_case(chips=3).multi_chip
