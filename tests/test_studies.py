@@ -123,3 +123,73 @@ def test_report_from_a_small_results_folder(tmp_path):
             assert line[7] == f"{100 * (float(row['peak_cutting_force']) - 64) / 64:+.1f}"
     md = (rep / "report.md").read_text()
     assert "| 90 |" in md and "Kahwash, Shyha and Maheri" in md
+
+
+CHIP_SUMMARY = {
+    "cutting_force": 80.0,
+    "thrust_force": 9.0,
+    "peak_cutting_force": 85.0,
+    "peak_thrust_force": 10.0,
+    "chip_complete": True,
+    "tool_advance_at_chip": 0.02,
+    "n_nodes": 400,
+    "n_increments": 30,
+    "wall_time_s": 1.0,
+}
+
+
+def test_results_csv_has_the_chip_columns_and_reads_older_summaries(tmp_path):
+    import json
+
+    from efgcut.api import load_sweep
+    from efgcut.studies.report import read_results
+    from efgcut.studies.sweep import prepare_store, write_results
+
+    out = tmp_path / "s"
+    out.mkdir()
+    cases = prepare_store(out, small_sweep(**{"fibre-angle": "45,90", "chips": "3"}))
+    newer = {
+        **CHIP_SUMMARY,
+        "n_chips": 3,
+        "chips": [{"chip": i, "advance_mm": 0.02 * i} for i in (1, 2, 3)],
+        "mean_cutting_force": 70.5,
+        "mean_thrust_force": 8.5,
+        "rms_cutting_force": 3.25,
+        "rms_thrust_force": 0.75,
+        "stop_reason": "chips",
+    }
+    for case, data in zip(cases, (newer, CHIP_SUMMARY)):  # the second as a summary from before chips
+        (out / "cases" / case["id"]).mkdir(parents=True)
+        (out / "cases" / case["id"] / "summary.json").write_text(json.dumps(data))
+    write_results(out)
+    header = (out / "results.csv").read_text().splitlines()[0].split(",")
+    for column in ("n_chips", "mean_cutting_force", "mean_thrust_force", "rms_cutting_force", "rms_thrust_force"):
+        assert column in header
+    assert "stop_reason" in header and "chips" in header  # the swept setting, beside the results
+    assert "advance_mm" not in (out / "results.csv").read_text()  # the per-chip list stays in summary.json
+    rows = {r["case_id"]: r for r in read_results(out)}
+    new, old = rows[cases[0]["id"]], rows[cases[1]["id"]]
+    assert new["n_chips"] == 3 and new["mean_cutting_force"] == 70.5 and new["rms_thrust_force"] == 0.75
+    assert new["stop_reason"] == "chips"
+    assert old["n_chips"] is None and old["mean_cutting_force"] is None and old["stop_reason"] is None
+    frame = load_sweep(out)
+    assert frame["mean_cutting_force"].isna().sum() == 1 and frame["stop_reason"].isna().sum() == 1
+
+
+def test_an_older_results_csv_without_the_chip_columns_still_loads(tmp_path):
+    from efgcut.api import load_sweep
+    from efgcut.studies.report import build_report, read_results
+
+    out = tmp_path / "old"
+    out.mkdir()
+    header = "case_id,fibre_angle_deg,status," + ",".join(CHIP_SUMMARY) + ",error"
+    lines = [header] + [
+        f"c{i},{theta},done," + ",".join(str(v) for v in CHIP_SUMMARY.values()) + ","
+        for i, theta in enumerate((45.0, 90.0))
+    ]
+    (out / "results.csv").write_text("\n".join(lines) + "\n")
+    assert len(read_results(out)) == 2
+    frame = load_sweep(out)
+    assert list(frame["fibre_angle_deg"]) == [45.0, 90.0] and "n_chips" not in frame.columns
+    info = build_report(out)
+    assert info["figures"] == ["forces.png"]

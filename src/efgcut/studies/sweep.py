@@ -44,8 +44,29 @@ RESULT_KEYS = (
     "n_nodes",
     "n_increments",
     "wall_time_s",
+    # consecutive chips: how many were cut, the mean and RMS forces after the first (None when
+    # fewer than two were cut, or in the summary of a run that predates them) and why the run stopped
+    "n_chips",
+    "mean_cutting_force",
+    "mean_thrust_force",
+    "rms_cutting_force",
+    "rms_thrust_force",
+    "stop_reason",
 )
 
+
+#: Force columns of results.csv that must read as numbers where they are filled in (an older
+#: results.csv may lack the later ones).
+NUMBER_KEYS = (
+    "cutting_force",
+    "thrust_force",
+    "peak_cutting_force",
+    "peak_thrust_force",
+    "mean_cutting_force",
+    "mean_thrust_force",
+    "rms_cutting_force",
+    "rms_thrust_force",
+)
 
 #: Columns of results.csv taken from nested entries of a case's summary.json.
 NESTED_RESULT_KEYS = {"subsurface_damage_max_mm": ("subsurface_damage_depth_mm", "any", "max_mm")}
@@ -329,7 +350,7 @@ def _csv_problem(path: Path) -> str | None:
         record = dict(zip(header, row))
         if record["status"] not in ("done", "failed", "pending"):
             return f"line {number} has the status {record['status']!r}"
-        for key in ("cutting_force", "thrust_force", "peak_cutting_force", "peak_thrust_force"):
+        for key in NUMBER_KEYS:
             value = record.get(key, "")
             if value not in ("", "None"):
                 try:
