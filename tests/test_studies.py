@@ -193,3 +193,20 @@ def test_an_older_results_csv_without_the_chip_columns_still_loads(tmp_path):
     assert list(frame["fibre_angle_deg"]) == [45.0, 90.0] and "n_chips" not in frame.columns
     info = build_report(out)
     assert info["figures"] == ["forces.png"]
+
+
+def test_steady_forces_preset_is_the_papers_grid_at_three_chips():
+    from efgcut.studies.grid import STUDIES, case_id
+
+    sweep = build_sweep("steady-forces", {}, None)
+    cases = sweep.cases()
+    assert len(cases) == 21 and {c["chips"] for c in cases} == {3}
+    grid = {(c["rake_deg"], c["fibre_angle_deg"]) for c in build_sweep("paper-forces", {}, None).cases()}
+    assert {(c["rake_deg"], c["fibre_angle_deg"]) for c in cases} == grid
+    assert sweep.definition()["axes"]["chips"] == [3]  # part of the definition a resume checks
+    ids = [case_id(c) for c in cases]
+    assert len(set(ids)) == 21 and not set(ids) & {case_id(c) for c in build_sweep("paper-forces", {}, None).cases()}
+    assert "steady-forces" in STUDIES
+    # a chip count given on the command line is a whole number, as in the preset
+    assert build_sweep("steady-forces", {"chips": "2"}, None).axes["chips"] == [2]
+    assert parse_values("chips", "2,3") == [2, 3]

@@ -20,11 +20,18 @@ MAX_CASES = 10_000
 #: The paper's studies (Kahwash, Shyha and Maheri 2017, sec. 4): forces against fibre angle at
 #: three rakes and the d_max x weight factorial; and node convergence at rake 5 for both the
 #: paper's failure model and the default nonlocal one (the paper's five clouds were 2,000-25,000
-#: nodes; these reach 40,000).
+#: nodes; these reach 40,000). steady-forces is the paper's grid cut on over consecutive chips,
+#: which the paper does not do: its forces are those of the first chip.
 PAPER_THETAS = [0.0, 15.0, 30.0, 45.0, 60.0, 75.0, 90.0]
 SEED_THETAS = PAPER_THETAS  # the earlier name
+#: Chips cut per case by the steady-forces study: the first chip and two more to average over.
+STEADY_CHIPS = 3
 STUDIES: dict[str, dict[str, list]] = {
     "paper-forces": {"rake_deg": [0.0, 5.0, 10.0], "fibre_angle_deg": PAPER_THETAS},
+    # the paper's grid cut on past the first chip: mean and RMS forces after it besides the peaks.
+    # chips is an axis of one value, so that it is part of the sweep's definition and of every
+    # case id (a rerun of the study resumes it; it never mixes with the single-chip grid)
+    "steady-forces": {"rake_deg": [0.0, 5.0, 10.0], "fibre_angle_deg": PAPER_THETAS, "chips": [STEADY_CHIPS]},
     "dmax-weight": {
         "rake_deg": [0.0, 5.0, 10.0],
         "fibre_angle_deg": PAPER_THETAS,
@@ -59,8 +66,9 @@ def _items(key: str, text: str, what: str) -> list[str]:
 
 def _typed(key: str, t: str, text: str, what: str):
     kind = CuttingCase.model_fields[key].annotation
+    whole = kind is int or kind == int | None  # an optional count such as chips is a count too
     try:
-        if kind is int:
+        if whole:
             return int(t)
         if kind is float or "float" in str(kind):
             return float(t)
@@ -68,7 +76,7 @@ def _typed(key: str, t: str, text: str, what: str):
     except ValueError:
         raise EfgcutError(
             f"{what} for {key!r}: {t!r} is not a valid value (in {text!r}). "
-            f"Fix: give {'whole numbers' if kind is int else 'numbers'}"
+            f"Fix: give {'whole numbers' if whole else 'numbers'}"
         ) from None
 
 
