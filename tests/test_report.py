@@ -5,6 +5,7 @@ stated forces marked."""
 import csv
 import itertools
 import json
+import math
 import random
 
 import matplotlib.pyplot as plt
@@ -17,6 +18,7 @@ from efgcut.studies.report import (
     paper_reference,
     read_results,
     sensitivity_plot,
+    steady_plot,
     swept_axes,
     tables,
 )
@@ -37,8 +39,11 @@ def synthetic_fc(s: dict) -> float:
     )
 
 
-def write_sweep(folder, axes: dict, base: dict | None = None, with_definition: bool = True, order_seed: int = 3):
-    """A finished sweep store with results.csv rows in shuffled order (as workers finish them)."""
+def write_sweep(
+    folder, axes: dict, base: dict | None = None, with_definition: bool = True, order_seed: int = 3, more=None
+):
+    """A finished sweep store with results.csv rows in shuffled order (as workers finish them);
+    more(settings) gives further result columns of a case (e.g. mean forces)."""
     folder.mkdir(parents=True)
     keys = list(axes)
     cases = [dict(zip(keys, values)) for values in itertools.product(*axes.values())]
@@ -61,6 +66,7 @@ def write_sweep(folder, axes: dict, base: dict | None = None, with_definition: b
                 "n_increments": 12,
                 "wall_time_s": 1.0,
                 "error": "",
+                **(more({**(base or {}), **s}) if more else {}),
             }
         )
     with open(folder / "results.csv", "w", newline="") as fh:
@@ -192,3 +198,84 @@ def test_build_report_without_sweep_json_infers_the_swept_settings(tmp_path):
         ("60", "weight=cubic"),
         ("60", "weight=quartic"),
     ]
+
+
+PAPER_GRID = {"rake_deg": [0.0, 10.0], "fibre_angle_deg": [15.0, 45.0, 90.0]}
+
+
+def three_chips(s: dict) -> dict:
+    """Made-up results of a case that cut three chips (the one at theta 45, rake 10 cut only one:
+    no mean forces)."""
+    if s["fibre_angle_deg"] == 45.0 and s["rake_deg"] == 10.0:
+        return {"n_chips": 1, "stop_reason": "max_advance"}
+    fc = synthetic_fc(s)
+    return {
+        "n_chips": 3,
+        "mean_cutting_force": 0.7 * fc,
+        "mean_thrust_force": 0.15 * fc,
+        "rms_cutting_force": 0.05 * fc,
+        "rms_thrust_force": 0.01 * fc,
+        "stop_reason": "chips",
+    }
+
+
+def test_mean_forces_add_a_figure_beside_the_first_chip_peaks_and_the_papers_values(tmp_path):
+    folder = write_sweep(tmp_path / "s", {**PAPER_GRID, "chips": [3]}, more=three_chips)
+    rows = read_results(folder)
+    fig = steady_plot(rows, paper_reference())
+    assert [ax.get_title() for ax in fig.axes] == ["rake 0°", "rake 10°"]
+    for ax, rake in zip(fig.axes, PAPER_GRID["rake_deg"]):
+        lines = {line.get_label(): line for line in ax.get_lines()}
+        assert set(lines) == {
+            "mean $F_c$",
+            "mean $F_t$",
+            "first-chip peak $F_c$",
+            "first-chip peak $F_t$",
+            "paper's EFG $F_c$ (text)",
+        }
+        fc = [synthetic_fc({"rake_deg": rake, "fibre_angle_deg": t}) for t in PAPER_GRID["fibre_angle_deg"]]
+        assert list(lines["first-chip peak $F_c$"].get_xdata()) == PAPER_GRID["fibre_angle_deg"]
+        assert list(lines["first-chip peak $F_c$"].get_ydata()) == pytest.approx(fc)
+        mean = list(lines["mean $F_c$"].get_ydata())
+        if rake == 10.0:  # theta 45 cut one chip: a gap, not a zero
+            assert math.isnan(mean[1])
+            assert [mean[0], mean[2]] == pytest.approx([0.7 * fc[0], 0.7 * fc[2]])
+        else:
+            assert mean == pytest.approx([0.7 * f for f in fc])
+        assert list(lines["mean $F_t$"].get_ydata())[0] == pytest.approx(0.15 * fc[0])
+    info = build_report(folder)
+    assert info["figures"] == ["forces.png", "steady_forces.png"]
+    assert (folder / "report" / "steady_forces.png").stat().st_size > 0
+    for rake, lines in info["tables"]:
+        assert all(len(line) == 13 for line in lines)
+        by_theta = {line[0]: line for line in lines}
+        fc = synthetic_fc({"rake_deg": rake, "fibre_angle_deg": 15.0})
+        assert by_theta["15"][8:] == [
+            "3",
+            f"{0.7 * fc:.2f}",
+            f"{0.15 * fc:.2f}",
+            f"{0.05 * fc:.2f}",
+            f"{0.01 * fc:.2f}",
+        ]
+        if rake == 10.0:
+            assert by_theta["45"][8:] == ["1", "", "", "", ""]
+    md = (folder / "report" / "report.md").read_text()
+    assert "| mean Fc | mean Ft | RMS Fc | RMS Ft |" in md and "after the first chip" in md
+    assert "![steady_forces.png](steady_forces.png)" in md
+    html = (folder / "report" / "report.html").read_text()
+    assert html.count("data:image/png;base64,") == 2 and "<th>mean Fc</th>" in html
+
+
+def test_without_mean_forces_the_report_is_unchanged(tmp_path):
+    single = write_sweep(tmp_path / "one", PAPER_GRID)
+    one_chip = write_sweep(  # newer single-chip results: the columns are there but hold no mean
+        tmp_path / "new", PAPER_GRID, more=lambda s: {"n_chips": 1, "stop_reason": "chips"}
+    )
+    for folder in (single, one_chip):
+        info = build_report(folder)
+        assert info["figures"] == ["forces.png"]
+        assert all(len(line) == 8 for _, lines in info["tables"] for line in lines)
+        md = (folder / "report" / "report.md").read_text()
+        assert "mean Fc" not in md and "steady_forces" not in md and "after the first chip" not in md
+    body = [(f / "report" / "report.md").read_text().split("\n", 1)[1] for f in (single, one_chip)]
+    assert body[0] == body[1]  # all but the title, which names the folder

@@ -73,7 +73,7 @@ def read_results(folder: Path) -> list[dict]:
         rows = list(csv.DictReader(fh))
     for r in rows:
         for k, v in r.items():
-            if k in ("case_id", "status", "error") or k in TEXT_SETTINGS:
+            if k in ("case_id", "status", "error", "stop_reason") or k in TEXT_SETTINGS:
                 continue
             try:
                 r[k] = float(v) if v not in ("", "None") else None
@@ -208,6 +208,60 @@ def forces_figure(rows, ref, others=None) -> bytes:
     return _png(forces_plot(rows, ref, others))
 
 
+def has_mean_forces(rows) -> bool:
+    """Whether any case cut on past its first chip: a mean cutting force after it (a single-chip
+    sweep, or one from before consecutive chips, has none)."""
+    return any(r.get("mean_cutting_force") is not None for r in rows)
+
+
+def _number(r, key) -> float:
+    v = r.get(key)
+    return float("nan") if v in (None, "") else float(v)
+
+
+def steady_plot(rows, ref, others=None) -> Figure:
+    """Mean Fc and Ft after the first chip against fibre angle, one panel per rake angle, beside
+    the first chip's peak Fc and Ft (fainter) and the paper's stated cutting forces as stars; one
+    colour per combination of the other swept settings (others; inferred from rows when None). A
+    case that cut a single chip has no mean: a gap in its line."""
+    rows = _with_defaults(rows)
+    if others is None:
+        others = [k for k in swept_axes(rows) if k not in ("rake_deg", "fibre_angle_deg")]
+    rakes = sorted({_rake(r) for r in rows})
+    fig, axes = plt.subplots(1, len(rakes), figsize=(4.2 * len(rakes), 3.6), squeeze=False, sharey=True)
+    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for ax, rake in zip(axes[0], rakes):
+        groups = _groups([r for r in rows if _rake(r) == rake], others)
+        for i, (values, sel) in enumerate(groups):
+            sel = sorted(sel, key=_theta)
+            th = [_theta(r) for r in sel]
+            tag = ", ".join(_label(k, v) for k, v in zip(others, values))
+            tag = f" {tag}" if tag else ""
+            colour = colours[i % len(colours)]
+            for key, fmt, name, extra in (
+                ("mean_cutting_force", "-o", "mean $F_c$", {}),
+                ("mean_thrust_force", "--s", "mean $F_t$", {"ms": 4}),
+                ("peak_cutting_force", ":o", "first-chip peak $F_c$", {"alpha": 0.45, "mfc": "none"}),
+                ("peak_thrust_force", ":s", "first-chip peak $F_t$", {"alpha": 0.45, "mfc": "none", "ms": 4}),
+            ):
+                ax.plot(th, [_number(r, key) for r in sel], fmt, color=colour, label=f"{name}{tag}", **extra)
+        pts = sorted((t, v) for (rk, t), v in ref.items() if rk == rake)
+        if pts:
+            ax.plot(*zip(*pts), "k*", ms=11, label="paper's EFG $F_c$ (text)")
+        ax.set_title(f"rake {rake:g}°")
+        ax.set_xlabel("fibre angle θ (deg)")
+        ax.grid(alpha=0.3)
+    axes[0][0].set_ylabel("force (N/mm)")
+    axes[0][-1].legend(fontsize=7)
+    fig.suptitle(f"Mean over the cut after the first chip. Stars: {SOURCE}", fontsize=7)
+    return fig
+
+
+def steady_figure(rows, ref, others=None) -> bytes:
+    """steady_plot as PNG bytes."""
+    return _png(steady_plot(rows, ref, others))
+
+
 def sensitivity_plot(rows, key, label, others=None) -> Figure:
     """Peak Fc (top) and Ft (bottom) against fibre angle per rake: a colour per value of key, and
     a line style per combination of the other swept settings (others; inferred when None), so
@@ -270,13 +324,21 @@ def convergence_figure(rows, others=None) -> bytes:
     return _png(convergence_plot(rows, others))
 
 
-def tables(rows, ref, axes=("d_max", "weight", "nodes")) -> list[tuple[float, list[list[str]]]]:
+def _fixed(value, digits=2) -> str:
+    return "" if value is None else f"{value:.{digits}f}"
+
+
+def tables(rows, ref, axes=("d_max", "weight", "nodes"), steady=None) -> list[tuple[float, list[list[str]]]]:
     """Per rake (ascending): one line per case, sorted by fibre angle and then by every other axis
     in the sweep's order; 'case' lists the values of those other axes.
 
     Columns: theta, case, peak Fc, peak Ft, Fc at chip, Ft at chip (N/mm), the paper's stated Fc
-    where it gives one, and the peak Fc's difference from it in %."""
+    where it gives one, and the peak Fc's difference from it in %. With steady (default: when any
+    case has mean forces, has_mean_forces) five more: chips cut, mean Fc, mean Ft, RMS Fc and RMS
+    Ft after the first chip (empty for a case that cut one chip)."""
     rows = _with_defaults(rows)
+    if steady is None:
+        steady = has_mean_forces(rows)
     axes = [a for a in axes if a not in ("rake_deg", "fibre_angle_deg")]
     out = []
     for rake in sorted({_rake(r) for r in rows}):
@@ -303,16 +365,23 @@ def tables(rows, ref, axes=("d_max", "weight", "nodes")) -> list[tuple[float, li
                     diff,
                 ]
             )
+            if steady:
+                chips = r.get("n_chips")
+                lines[-1] += [f"{chips:g}" if chips is not None else ""] + [_fixed(r.get(k)) for k in STEADY_KEYS]
         out.append((rake, lines))
     return out
 
 
 HEAD = ["theta (deg)", "case", "peak Fc", "peak Ft", "Fc at chip", "Ft at chip", "paper's Fc", "diff %"]
+#: The columns tables adds for a sweep with mean forces, and the results they show.
+STEADY_HEAD = ["chips", "mean Fc", "mean Ft", "RMS Fc", "RMS Ft"]
+STEADY_KEYS = ("mean_cutting_force", "mean_thrust_force", "rms_cutting_force", "rms_thrust_force")
 
 
 def build_report(folder: Path) -> dict:
-    """Write FOLDER/report/: forces.png, sensitivity and node-convergence figures for whichever of
-    d_max, weight and nodes the sweep varies, report.md and a self-contained report.html.
+    """Write FOLDER/report/: forces.png, steady_forces.png when the cases cut consecutive chips
+    (has_mean_forces), sensitivity and node-convergence figures for whichever of d_max, weight and
+    nodes the sweep varies, report.md and a self-contained report.html.
     Returns {'figures': names, 'tables': tables(...), 'folder': the report folder}."""
     folder = Path(folder)
     rows = read_results(folder)
@@ -325,6 +394,9 @@ def build_report(folder: Path) -> dict:
     swept = swept_axes(done, list(definition.get("axes", [])) or None)
     beside_theta = [k for k in swept if k not in ("rake_deg", "fibre_angle_deg")]
     figures = {"forces.png": forces_figure(done, ref, beside_theta)}
+    steady = has_mean_forces(done)
+    if steady:
+        figures["steady_forces.png"] = steady_figure(done, ref, beside_theta)
     for key, name in (("d_max", "sensitivity_dmax.png"), ("weight", "sensitivity_weight.png")):
         if key in swept:
             figures[name] = sensitivity_figure(done, key, key, [k for k in beside_theta if k != key])
@@ -333,14 +405,21 @@ def build_report(folder: Path) -> dict:
     report_dir = folder / "report"
     for name, data in figures.items():
         write_bytes_atomic(report_dir / name, data)
-    tabs = tables(done, ref, swept)
+    tabs = tables(done, ref, swept, steady)
+    head = HEAD + STEADY_HEAD if steady else HEAD
     failed = [r for r in rows if r["status"] == "failed"]
     md = [
         f"# efgcut sweep report: {folder.name}",
         "",
         f"{len(done)} cases done, {len(failed)} failed, {len(rows) - len(done) - len(failed)} pending. "
         "Forces in N/mm per unit width; Fc along +x and Ft along -y on the workpiece; 'peak' is the maximum "
-        "over the run, 'at chip' the value when the first chip completed.",
+        "over the run, 'at chip' the value when the first chip completed."
+        + (
+            " The cases cut consecutive chips: 'peak' is the first chip's (up to its completion), 'mean' and "
+            "'RMS' are over the cut after the first chip, weighted by the advance (none for a case that cut one)."
+            if steady
+            else ""
+        ),
         "",
         f"Reference values: {SOURCE}.",
         "",
@@ -351,7 +430,7 @@ def build_report(folder: Path) -> dict:
     for name in figures:
         md += [f"![{name}]({name})", ""]
     for rake, lines in tabs:
-        md += [f"## Rake {rake:g} deg", "", "| " + " | ".join(HEAD) + " |", "|" + "---|" * len(HEAD)]
+        md += [f"## Rake {rake:g} deg", "", "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
         md += ["| " + " | ".join(line) + " |" for line in lines]
         md.append("")
     if failed:
@@ -369,7 +448,7 @@ def build_report(folder: Path) -> dict:
     for name, data in figures.items():
         page.append(f"<p><img alt='{name}' src='data:image/png;base64,{base64.b64encode(data).decode()}'></p>")
     for rake, lines in tabs:
-        page.append(f"<h2>Rake {rake:g} deg</h2><table><tr>" + "".join(f"<th>{h}</th>" for h in HEAD) + "</tr>")
+        page.append(f"<h2>Rake {rake:g} deg</h2><table><tr>" + "".join(f"<th>{h}</th>" for h in head) + "</tr>")
         page += ["<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in line) + "</tr>" for line in lines]
         page.append("</table>")
     if failed:
