@@ -377,6 +377,32 @@ def test_kill_9_of_the_sweep_kills_its_workers_and_the_resume_runs_every_case_on
     assert not list(out.rglob(".*.tmp"))
 
 
+def test_a_sweep_of_multi_chip_cases_resumes_as_a_single_chip_one(tmp_path):
+    """Real tiny runs that ask for two chips (at 300 nodes and 0.01 mm the second may not
+    complete: resuming does not depend on it): a case that was cut short (its folder without
+    summary.json) runs again, a finished one is not recomputed, and the chip count is part of
+    every case id and of the sweep's definition."""
+    out = tmp_path / "m"
+    sweep = tiny_sweep(**{"fibre-angle": "60,90", "chips": "2"})
+    rows = run_sweep(out, sweep, jobs=1)
+    assert [r["status"] for r in rows] == ["done", "done"] and {r["chips"] for r in rows} == {2}
+    ids = [r["case_id"] for r in rows]
+    assert ids == [case_id(s) for s in sweep.cases()]
+    assert not set(ids) & {case_id({**s, "chips": None}) for s in sweep.cases()}
+    kept, cut_short = (out / "cases" / cid / "summary.json" for cid in ids)
+    stamp = kept.stat().st_mtime_ns
+    cut_short.unlink()  # as a sweep killed while this case ran leaves it
+    rows = run_sweep(out, sweep, jobs=1)
+    assert [r["status"] for r in rows] == ["done", "done"] and cut_short.exists()
+    assert kept.stat().st_mtime_ns == stamp
+    started = [c for e, c in _events(out) if e == "start"]
+    assert sorted(started) == sorted([*ids, ids[1]])  # the cut-short case twice, the other once
+    lines = (out / "results.csv").read_text().splitlines()
+    assert len(lines) == 3 and all(",done," in line for line in lines[1:])
+    with pytest.raises(FolderError, match="different sweep"):
+        run_sweep(out, tiny_sweep(**{"fibre-angle": "60,90", "chips": "3"}), jobs=1)
+
+
 def test_two_sweeps_on_one_folder_never_run_a_case_twice(tmp_path):
     out = tmp_path / "c"
     args = efgcut_args("sweep", "--fibre-angle", "60,75,90", *TINY_ARGS, "--jobs", "1", "--out", str(out))
