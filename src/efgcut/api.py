@@ -260,8 +260,11 @@ def load_sweep(folder: str | Path) -> pd.DataFrame:
     """A sweep's results.csv (`efgcut sweep --out FOLDER`) as a DataFrame: one row per case, with its
     case_id, the swept settings, status ('done', 'failed' or 'pending'), forces in N/mm
     (cutting_force, thrust_force, peak_cutting_force, peak_thrust_force), chip_complete,
-    tool_advance_at_chip (mm), n_nodes, n_increments, wall_time_s and any error message. Rows are
-    sorted by the swept settings."""
+    tool_advance_at_chip (mm), n_nodes, n_increments, wall_time_s, the chips cut (n_chips), the mean
+    and RMS forces after the first chip (mean_cutting_force, mean_thrust_force, rms_cutting_force,
+    rms_thrust_force: NaN when fewer than two chips were cut), stop_reason and any error message. A
+    results.csv from before a column existed lacks it or leaves it NaN. Rows are sorted by the swept
+    settings."""
     import pandas as pd
 
     folder = Path(folder)
