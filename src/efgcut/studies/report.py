@@ -73,7 +73,10 @@ def read_results(folder: Path) -> list[dict]:
         rows = list(csv.DictReader(fh))
     for r in rows:
         for k, v in r.items():
-            if k in ("case_id", "status", "error", "stop_reason") or k in TEXT_SETTINGS:
+            if k == "stop_reason":  # text, or None where there is none (an older run)
+                r[k] = v if v not in ("", "None") else None
+                continue
+            if k in ("case_id", "status", "error") or k in TEXT_SETTINGS:
                 continue
             try:
                 r[k] = float(v) if v not in ("", "None") else None
