@@ -246,8 +246,10 @@ def test_mean_forces_add_a_figure_beside_the_first_chip_peaks_and_the_papers_val
     info = build_report(folder)
     assert info["figures"] == ["forces.png", "steady_forces.png"]
     assert (folder / "report" / "steady_forces.png").stat().st_size > 0
-    for rake, lines in info["tables"]:
-        assert all(len(line) == 13 for line in lines)
+    assert all(len(line) == 8 for _, lines in info["tables"] for line in lines)  # as `efgcut report` prints
+    assert info["columns"][8:] == ["chips", "mean Fc", "mean Ft", "RMS Fc", "RMS Ft"]
+    for (rake, lines), (_, narrow) in zip(info["report_tables"], info["tables"]):
+        assert all(len(line) == 13 for line in lines) and [line[:8] for line in lines] == narrow
         by_theta = {line[0]: line for line in lines}
         fc = synthetic_fc({"rake_deg": rake, "fibre_angle_deg": 15.0})
         assert by_theta["15"][8:] == [
@@ -275,6 +277,7 @@ def test_without_mean_forces_the_report_is_unchanged(tmp_path):
         info = build_report(folder)
         assert info["figures"] == ["forces.png"]
         assert all(len(line) == 8 for _, lines in info["tables"] for line in lines)
+        assert info["report_tables"] == info["tables"] and len(info["columns"]) == 8
         md = (folder / "report" / "report.md").read_text()
         assert "mean Fc" not in md and "steady_forces" not in md and "after the first chip" not in md
     body = [(f / "report" / "report.md").read_text().split("\n", 1)[1] for f in (single, one_chip)]

@@ -331,17 +331,15 @@ def _fixed(value, digits=2) -> str:
     return "" if value is None else f"{value:.{digits}f}"
 
 
-def tables(rows, ref, axes=("d_max", "weight", "nodes"), steady=None) -> list[tuple[float, list[list[str]]]]:
+def tables(rows, ref, axes=("d_max", "weight", "nodes"), steady=False) -> list[tuple[float, list[list[str]]]]:
     """Per rake (ascending): one line per case, sorted by fibre angle and then by every other axis
     in the sweep's order; 'case' lists the values of those other axes.
 
     Columns: theta, case, peak Fc, peak Ft, Fc at chip, Ft at chip (N/mm), the paper's stated Fc
-    where it gives one, and the peak Fc's difference from it in %. With steady (default: when any
-    case has mean forces, has_mean_forces) five more: chips cut, mean Fc, mean Ft, RMS Fc and RMS
-    Ft after the first chip (empty for a case that cut one chip)."""
+    where it gives one, and the peak Fc's difference from it in %. With steady, five more
+    (STEADY_HEAD): chips cut, mean Fc, mean Ft, RMS Fc and RMS Ft after the first chip (empty for
+    a case that cut one chip)."""
     rows = _with_defaults(rows)
-    if steady is None:
-        steady = has_mean_forces(rows)
     axes = [a for a in axes if a not in ("rake_deg", "fibre_angle_deg")]
     out = []
     for rake in sorted({_rake(r) for r in rows}):
@@ -385,7 +383,9 @@ def build_report(folder: Path) -> dict:
     """Write FOLDER/report/: forces.png, steady_forces.png when the cases cut consecutive chips
     (has_mean_forces), sensitivity and node-convergence figures for whichever of d_max, weight and
     nodes the sweep varies, report.md and a self-contained report.html.
-    Returns {'figures': names, 'tables': tables(...), 'folder': the report folder}."""
+    Returns {'figures': names, 'tables': tables(...) in HEAD's columns, 'report_tables' and
+    'columns': the tables of report.md (with STEADY_HEAD's columns when there are mean forces) and
+    their head, 'folder': the report folder}."""
     folder = Path(folder)
     rows = read_results(folder)
     meta_path = folder / "sweep.json"
@@ -408,8 +408,9 @@ def build_report(folder: Path) -> dict:
     report_dir = folder / "report"
     for name, data in figures.items():
         write_bytes_atomic(report_dir / name, data)
-    tabs = tables(done, ref, swept, steady)
-    head = HEAD + STEADY_HEAD if steady else HEAD
+    tabs = tables(done, ref, swept)
+    # report.md and report.html show the mean forces too; "tables" stays in HEAD's columns
+    wide, head = (tables(done, ref, swept, steady=True), HEAD + STEADY_HEAD) if steady else (tabs, HEAD)
     failed = [r for r in rows if r["status"] == "failed"]
     md = [
         f"# efgcut sweep report: {folder.name}",
@@ -432,7 +433,7 @@ def build_report(folder: Path) -> dict:
     ]
     for name in figures:
         md += [f"![{name}]({name})", ""]
-    for rake, lines in tabs:
+    for rake, lines in wide:
         md += [f"## Rake {rake:g} deg", "", "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
         md += ["| " + " | ".join(line) + " |" for line in lines]
         md.append("")
@@ -450,7 +451,7 @@ def build_report(folder: Path) -> dict:
     ]
     for name, data in figures.items():
         page.append(f"<p><img alt='{name}' src='data:image/png;base64,{base64.b64encode(data).decode()}'></p>")
-    for rake, lines in tabs:
+    for rake, lines in wide:
         page.append(f"<h2>Rake {rake:g} deg</h2><table><tr>" + "".join(f"<th>{h}</th>" for h in head) + "</tr>")
         page += ["<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in line) + "</tr>" for line in lines]
         page.append("</table>")
@@ -459,4 +460,10 @@ def build_report(folder: Path) -> dict:
         page.append(f"<h2>Failed cases</h2><ul>{items}</ul>")
     page.append("</body></html>")
     write_text_atomic(report_dir / "report.html", "\n".join(page))
-    return {"figures": list(figures), "tables": tabs, "folder": str(report_dir)}
+    return {
+        "figures": list(figures),
+        "tables": tabs,
+        "report_tables": wide,
+        "columns": head,
+        "folder": str(report_dir),
+    }
