@@ -113,14 +113,17 @@ def test_steady_forces_are_advance_weighted():
     ]
 
     class Chip:
-        advance_mm = 1.0
+        def __init__(self, advance_mm):
+            self.advance_mm = advance_mm
 
-    out = steady_forces(rows, [Chip()])
+    out = steady_forces(rows, [Chip(1.0), Chip(4.0)])
     assert out["from_mm"] == 1.0 and out["to_mm"] == 4.0
     assert out["mean_cutting_force"] == pytest.approx((2.0 + 8.0) / 3.0)
     assert out["mean_thrust_force"] == pytest.approx((1.0 + 4.0) / 3.0)
     # RMS from the trapezoids of the squared samples
     assert out["rms_cutting_force"] == pytest.approx(np.sqrt((8.0 + 32.0) / 3.0))
+    # a mean needs a second chip: one chip and a stretch of cutting after it is no steady state
+    assert steady_forces(rows, [Chip(1.0)]) is None
     assert steady_forces(rows, []) is None
 
 

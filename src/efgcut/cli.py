@@ -25,6 +25,7 @@ from . import __version__
 from .cutting.config import OPTION_NAMES, CuttingCase, allowed_range
 from .errors import EfgcutError, FolderError, Interrupted
 from .io.atomic import write_json_atomic
+from .studies.grid import STUDIES
 
 app = typer.Typer(
     add_completion=False,
@@ -344,6 +345,8 @@ def run(
         f"thrust force Ft = [bold]{result.thrust_force:.2f}[/] N/mm"
         f"   (peaks {result.peak_cutting_force:.2f} / {result.peak_thrust_force:.2f})"
     )
+    if result.stop_message:
+        console.print(f"[yellow]the cut ended early:[/] {result.stop_message}")
     if result.steady:
         s = result.steady
         console.print(
@@ -366,6 +369,7 @@ STOP_REASONS = {
     "max_advance": "a chip not completing within max_advance_mm",
     "cut_length": "cut_length_mm",
     "fine_zone": "the end of the fine zone (raise fine_ahead_mm to cut further)",
+    "no_convergence": "an increment that did not converge (see run.log)",
 }
 
 
@@ -374,9 +378,7 @@ STOP_REASONS = {
 def sweep(
     case_options: dict,
     set_: list[str] | None = typer.Option(None, "--set", help="Any other setting as KEY=V1,V2 (repeatable)."),
-    study: str | None = typer.Option(
-        None, "--study", help="A built-in study: paper-forces, dmax-weight, node-density."
-    ),
+    study: str | None = typer.Option(None, "--study", help=f"A built-in study: {', '.join(STUDIES)}."),
     config: Path | None = typer.Option(
         None, "--config", help="TOML: base settings ([case] or flat) and a [sweep] table of lists."
     ),

@@ -73,8 +73,10 @@ class SimulationResult:
     wall_time_s: float
     chips: list[ChipRecord] = field(default_factory=list)
     #: why the cut ended: "chips" (all wanted cut), "max_advance" (a chip did not complete within
-    #: max_advance_mm), "cut_length" or "fine_zone" (the cut reached its end)
+    #: max_advance_mm), "cut_length" or "fine_zone" (the cut reached its end), "no_convergence"
+    #: (an increment after the first chip did not converge: the cut ends there, stop_message says why)
     stop_reason: str = "max_advance"
+    stop_message: str | None = None
     #: mean and RMS forces after the first chip (see steady_forces), None for a single chip
     steady: dict | None = None
     #: the model as the cut left it (`model` is the one built: the same cloud, with the removed
@@ -177,7 +179,7 @@ def simulate(
     peak = [-np.inf, -np.inf]  # since the start or the last chip
     chip_start = 0.0  # advance at which the present chip began (0, or the last removal)
     wanted, limit = case.chips_wanted, (case.cut_limit_mm if case.multi_chip else np.inf)
-    stop = "max_advance"
+    stop, stop_message = "max_advance", None
     while True:
         if state.advance >= chip_start + case.max_advance_mm - 1e-12:
             stop = "max_advance"
@@ -200,14 +202,20 @@ def simulate(
             cutbacks_in_row += 1
             emit(f"# cutback at advance {target:.6f} mm: {why}; increment {step:.3g} -> {step / 2:.3g} mm")
             if cutbacks_in_row > case.max_cutbacks or step * 0.5 < case.min_increment * (1 - 1e-12):
-                raise ConvergenceError(
+                message = (
                     f"the solution did not converge at tool advance {target:.6g} mm after "
                     f"{cutbacks_in_row - 1} cutback(s) (increment {step:.3g} mm; limits: max_cutbacks "
                     f"{case.max_cutbacks}, min_increment_mm {case.min_increment:.3g}; last: {why}). "
                     f"Fix: raise max_newton_iterations (now {case.max_newton_iterations}) or max_cutbacks "
                     f"(now {case.max_cutbacks}), lower increment_mm (now {case.increment_mm}), or lower "
                     f"contact_penalty (now {case.contact_penalty})"
-                ) from None
+                )
+                if not chips:
+                    raise ConvergenceError(message) from None
+                # after a chip, what has converged is a result: the cut ends here and says why
+                emit(f"# cut ended: {message}")
+                stop, stop_message = "no_convergence", message
+                break
             step *= 0.5
             continue
         cutbacks_in_row = 0
@@ -311,6 +319,7 @@ def simulate(
         wall_time_s=time.perf_counter() - t_start,
         chips=chips,
         stop_reason=stop,
+        stop_message=stop_message,
         steady=steady_forces(history, chips),
         final_model=model,
     )
@@ -345,9 +354,9 @@ def _fresh_tangent(kind: str, model: CuttingModel, stiffness: sp.csr_matrix, cou
 
 def steady_forces(history: list[dict], chips: list[ChipRecord]) -> dict | None:
     """Mean and RMS of Fc and Ft over the advance after the first chip (N/mm), weighted by the
-    advance (each increment counts by its length), with the advance they cover; None before a
-    second chip has started."""
-    if not chips:
+    advance (each increment counts by its length), with the advance they cover: from the first
+    chip's removal to the end of the cut. None unless a second chip completed."""
+    if len(chips) < 2:
         return None
     a1 = chips[0].advance_mm
     rows = [r for r in history if r["advance_mm"] >= a1]

@@ -40,6 +40,7 @@ def summary(result, wall_time_s: float) -> dict:
         **{key: steady.get(key) for key in STEADY_KEYS},
         "steady_advance_mm": [steady["from_mm"], steady["to_mm"]] if result.steady else None,
         "stop_reason": result.stop_reason,
+        "stop_message": result.stop_message,
         # below the cutting plane, from the final state (per mode; depths in mm)
         "subsurface_damage_depth_mm": subsurface_damage(
             m.region.points, result.final.modes, m.workpiece.y_cut, m.case.plane_spacing

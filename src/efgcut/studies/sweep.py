@@ -242,7 +242,11 @@ def expected_cost(settings: dict) -> float:
     theta = abs(float(settings.get("fibre_angle_deg", defaults["fibre_angle_deg"].default))) % 180.0
     theta = min(theta, 180.0 - theta)
     cascade = 20.0 if theta < 7.5 else 2.0 if theta < 22.5 else 1.0
-    return cascade * (nodes / 9288.0) ** 1.1
+    # each chip after the first costs about as much again (it forms in broken material: fewer
+    # re-equilibrations, more contact changes)
+    chips = settings.get("chips")
+    extra = (min(int(chips), 20) - 1) if chips else (5 if settings.get("cut_length_mm") else 0)
+    return cascade * (nodes / 9288.0) ** 1.1 * (1 + extra)
 
 
 def case_status(out: Path, cid: str) -> str:
