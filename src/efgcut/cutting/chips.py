@@ -38,6 +38,7 @@ import scipy.sparse as sp
 from scipy.spatial import cKDTree
 
 from ..assembly import assemble_stiffness, vector_operator
+from ..errors import SingularMomentMatrixError
 from ..material import SEPARATION
 from ..shape.mls import shape_functions
 from .failure import DamageState
@@ -164,8 +165,10 @@ def remove_chip(
     owner = cKDTree(region.points).query(model.slave_points)[1]
     kept = np.flatnonzero(~removed[owner])
     surface = _new_surface_points(zone.graph.adjacency, region.points, newly, removed, zone.h_fine)
-    new_rows = _rows_on_active_nodes(region, surface, active)
-    old_rows = _rows_on_active_nodes(region, model.slave_points[kept], active)
+    new_rows, covered = _rows_on_active_nodes(region, surface, active)
+    surface = surface[covered]
+    old_rows, covered = _rows_on_active_nodes(region, model.slave_points[kept], active)
+    kept = kept[covered]
     slave_points = np.vstack([model.slave_points[kept], surface])
     slave_kind = np.concatenate([model.slave_kind[kept], np.full(len(surface), NEW_SURFACE)])
     slave_rows = vector_operator(sp.vstack([old_rows, new_rows]).tocsr())
@@ -203,15 +206,32 @@ def _new_surface_points(adjacency, points, newly, removed, h_fine) -> np.ndarray
     return mid[np.sort(first)]
 
 
-def _rows_on_active_nodes(region, points: np.ndarray, active: np.ndarray) -> sp.csr_matrix:
+def _rows_on_active_nodes(region, points: np.ndarray, active: np.ndarray) -> tuple[sp.csr_matrix, np.ndarray]:
     """(n, n_nodes) MLS shape functions at points from the active nodes only (pinned nodes carry
-    nothing, so a contact point must not lean on them)."""
-    if len(points) == 0:
-        return sp.csr_matrix((0, region.n_nodes))
+    nothing, so a contact point must not lean on them), and which points have them: a point that
+    too few active nodes cover (at the edge of a removed chip) is no contact point any more."""
+    n = len(points)
+    if n == 0:
+        return sp.csr_matrix((0, region.n_nodes)), np.zeros(0, bool)
     idx = np.flatnonzero(active)
-    sf = shape_functions(points, region.nodes[idx], region.radii[idx], region.weight, region.support, False)
-    local = sf.sparse().tocoo()
-    return sp.csr_matrix((local.data, (local.row, idx[local.col])), shape=(len(points), region.n_nodes))
+
+    def rows(p):
+        sf = shape_functions(p, region.nodes[idx], region.radii[idx], region.weight, region.support, False)
+        local = sf.sparse().tocoo()
+        return sp.csr_matrix((local.data, (local.row, idx[local.col])), shape=(len(p), region.n_nodes))
+
+    try:
+        return rows(points), np.ones(n, bool)
+    except SingularMomentMatrixError:
+        covered = np.zeros(n, bool)
+        parts = []
+        for k in range(n):
+            try:
+                parts.append(rows(points[k : k + 1]))
+                covered[k] = True
+            except SingularMomentMatrixError:
+                pass
+        return (sp.vstack(parts).tocsr() if parts else sp.csr_matrix((0, region.n_nodes))), covered
 
 
 def check_supported(stiffness: sp.csr_matrix, pinned_nodes: np.ndarray) -> None:

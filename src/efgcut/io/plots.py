@@ -56,6 +56,8 @@ def damage_figure(result, path: Path, magnify: float = 1.0) -> None:
     a = m.case.depth_mm
     box = (tip[0] - 3 * a, tip[0] + 6 * a, tip[1] - 2 * a, m.case.height_mm + a)
     sel = (region.points[:, 0] > box[0]) & (region.points[:, 0] < box[1]) & (region.points[:, 1] > box[2])
+    if state.damage.removed is not None:
+        sel &= ~state.damage.removed  # removed chips are gone
     u = (vector_operator(region.phi[sel]) @ state.u).reshape(-1, 2)
     p = region.points[sel] + magnify * u
     code = mode_code(state.modes[sel])
