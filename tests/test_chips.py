@@ -7,6 +7,7 @@ from scipy.spatial import cKDTree
 from efgcut.assembly import assemble_stiffness
 from efgcut.cutting.chips import NEW_SURFACE, active_nodes, chip_points, remove_chip
 from efgcut.cutting.config import make_case
+from efgcut.cutting.failure import stiffness_change
 from efgcut.cutting.model import build_model
 from efgcut.cutting.simulation import simulate, steady_forces
 from efgcut.errors import SettingError
@@ -66,11 +67,12 @@ def test_a_removed_chip_carries_no_load_and_no_contact(first_chip):
     assert fresh.sum() > 10
     owner = cKDTree(model.region.points).query(new.slave_points[~fresh])[1]
     assert not chip[owner].any()
-    # the new ones lie between the chip and the workpiece, no nearer the chip than the workpiece
+    # every contact point belongs to a remaining integration point; a new one lies halfway to the
+    # removed point it faces (graph neighbours are at most 1.6 local spacings apart)
+    assert not chip[new.slave_owner].any()
     ip = model.region.points
-    to_chip = cKDTree(ip[chip]).query(new.slave_points[fresh])[0]
-    to_rest = cKDTree(ip[~chip]).query(new.slave_points[fresh])[0]
-    assert np.all(to_rest <= to_chip * (1 + 1e-9))
+    half = np.linalg.norm(new.slave_points[fresh] - ip[new.slave_owner[fresh]], axis=1)
+    assert np.all(half <= 0.8 * model.ip_spacing[new.slave_owner[fresh]] * (1 + 1e-9))
     # no contact point leans on a pinned node
     rows = new.slave_rows[:, np.repeat(removal.pinned_nodes, 2)]
     assert rows.nnz == 0 or np.abs(rows.data).max() == 0.0
@@ -133,3 +135,23 @@ def test_a_cut_longer_than_the_fine_zone_is_refused_with_the_fix():
     assert make_case(cut_length_mm=1.0).chips_wanted == np.inf
     assert make_case().chips_wanted == 1 and not make_case().multi_chip
     assert make_case(chips=3).multi_chip
+
+
+def test_later_damage_does_not_couple_the_pinned_nodes_again(first_chip):
+    _, _, chip, removal = first_chip
+    new = removal.model
+    pinned = np.repeat(removal.pinned_nodes, 2)
+    # damage at the remaining points nearest the pinned nodes' share
+    points = np.flatnonzero(~chip & (abs(new.region.phi[:, removal.pinned_nodes]).sum(axis=1).A1 > 0))
+    assert points.size
+    D = new.failure.point_stiffness(removal.damage, points)
+    change = stiffness_change(new.region, new.pattern, points, D, 0.5 * D)
+    coupled = new.pattern.matrix(change.data)[pinned]
+    assert coupled.nnz == 0 or np.abs(coupled.data).max() == 0.0
+
+
+def test_a_cut_length_ends_the_cut_there():
+    result = simulate(build_model(make_case(nodes=1200, fibre_angle_deg=90.0, cut_length_mm=0.002)))
+    assert result.stop_reason == "cut_length"
+    assert result.final.advance == pytest.approx(0.002)
+    assert not result.chips and result.steady is None

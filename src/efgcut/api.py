@@ -117,7 +117,8 @@ class CuttingResult:
 
     @property
     def stop_reason(self) -> str:
-        """Why the cut ended: "chips", "max_advance", "cut_length" or "fine_zone"."""
+        """Why the cut ended: "chips", "max_advance", "cut_length", "fine_zone" or
+        "no_convergence" (after the first chip; `raw.stop_message` says why)."""
         return self.raw.stop_reason
 
     @property

@@ -340,8 +340,9 @@ def run(
         f"[bold]{state}[/] at tool advance {result.final.advance * 1000:.2f} µm, "
         f"{data['n_nodes']} nodes, {data['n_increments']} increments, {data['wall_time_s']:.1f} s"
     )
+    label = "first chip: " if case.multi_chip and result.chip_complete else ""
     console.print(
-        f"{'first chip: ' if case.multi_chip else ''}cutting force Fc = [bold]{result.cutting_force:.2f}[/] N/mm   "
+        f"{label}cutting force Fc = [bold]{result.cutting_force:.2f}[/] N/mm   "
         f"thrust force Ft = [bold]{result.thrust_force:.2f}[/] N/mm"
         f"   (peaks {result.peak_cutting_force:.2f} / {result.peak_thrust_force:.2f})"
     )

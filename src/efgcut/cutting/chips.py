@@ -11,15 +11,17 @@ stiffness along the fibres or in shear and no longer holds the layer together.
 
 Removing the chip (`remove_chip`) is done on the fixed cloud rather than by deleting nodes:
 
-- the chip's integration points get zero weight: they drop out of the stiffness (their current,
-  damaged contribution is subtracted), of the nonlocal averages and of every later failure check;
+- the chip's integration points get zero weight: they drop out of the stiffness (reassembled
+  from the remaining points at their current damage), of the nonlocal averages and of every later
+  failure check, and their failure state is frozen;
 - its contact points go, and the new free surfaces (the crack face that is the next step, the
   machined surface under the chip) get new contact points, halfway between a removed and a
   remaining integration point;
-- nodes whose support now covers no remaining integration point carry nothing and are pinned
-  (u = 0, a diagonal entry, no coupling); nodes inside the chip whose supports still reach
-  remaining material stay, as parameters of the remaining field, exactly as nodes at any EFG free
-  boundary have supports that reach out of the body.
+- nodes whose shape function is below MIN_NODE_SHARE (2 %) at every remaining integration point
+  hold almost nothing and are pinned (u = 0, a diagonal entry, their columns taken out of the
+  strain operators, so no later damage update couples them again); nodes inside the chip whose
+  supports still reach remaining material stay, as parameters of the remaining field, exactly as
+  nodes at any EFG free boundary have supports that reach out of the body.
 
 The shape functions of the remaining points are therefore unchanged, and none needs rebuilding:
 rebuilding them without the chip's nodes would leave the points on the new, irregular surface
@@ -91,12 +93,18 @@ def chip_points(model: CuttingModel, damage: DamageState, advance: float) -> np.
     separated = (damage.modes & SEPARATION) > 0
     labels = zone.graph.components(layer & (model.failure.broken(damage) | near))
     linked = np.intersect1d(labels[layer & (near | separated)], labels[layer & zone.top_points])
-    path = np.isin(labels, linked[linked >= 0]) & layer
+    # the broken points of the components that link the tip to the surface (the near-tip points
+    # only connect them: intact ones leave only if the path cuts them off)
+    path = np.isin(labels, linked[linked >= 0]) & layer & model.failure.broken(damage)
     if not path.any():
         return path
     free = layer & ~path
     labels = zone.graph.components(free)
     far = free & (ip[:, 0] > zone.x_tip + case.fine_ahead_mm - 3.0 * zone.h_fine)
+    if not far.any():
+        # the far end of the layer is broken too: nothing tells the rest of the layer from a
+        # cut-off part, so only the path leaves
+        return path
     rest = np.isin(labels, np.unique(labels[far])) & free
     return layer & ~rest
 
@@ -144,13 +152,20 @@ def remove_chip(
     points = np.flatnonzero(newly)
     area = float(region.weights[points].sum())
     removed = before | newly
-    new_region = replace(region, weights=np.where(removed, 0.0, region.weights))
+    active = active_nodes(region, removed)
+    pinned_dof = np.repeat(~active, 2)
+    # the pinned nodes' columns leave the strain operators, so that neither this assembly nor any
+    # later damage update couples them again
+    keep = sp.diags((~pinned_dof).astype(float))
+    B = (region.strain_operator @ keep).tocsr()
+    B_test = B if region.symmetric else (region.test_strain_operator @ keep).tocsr()
+    new_region = replace(
+        region, weights=np.where(removed, 0.0, region.weights), strain_operator=B, test_strain_operator=B_test
+    )
     # Reassembled rather than the chip's share subtracted: subtraction leaves round-off of both
     # signs on the degrees of freedom the chip alone supported, which makes the matrix indefinite.
     K_elastic = assemble_stiffness(new_region, model.failure.point_stiffness(damage))
     data = model.pattern.data_of((K_elastic + model.supports_stiffness).tocsr())
-    active = active_nodes(region, removed)
-    pinned_dof = np.repeat(~active, 2)
     rows = np.repeat(np.arange(K.shape[0]), np.diff(K.indptr))
     cols = K.indices
     coupled = pinned_dof[rows] | pinned_dof[cols]
@@ -161,17 +176,19 @@ def remove_chip(
     stiffness = model.pattern.matrix(data)
     u = np.where(pinned_dof, 0.0, u)
 
-    # contact points: the old ones off the chip stay; new ones on the surfaces it leaves
-    owner = cKDTree(region.points).query(model.slave_points)[1]
+    # contact points: the old ones off the chip stay; new ones on the surfaces it leaves, each
+    # owned by the remaining integration point it lies next to
+    owner = model.slave_owner if model.slave_owner is not None else nearest_points(region, model.slave_points)
     kept = np.flatnonzero(~removed[owner])
-    surface = _new_surface_points(zone.graph.adjacency, region.points, newly, removed, zone.h_fine)
+    surface, surface_owner = _new_surface_points(zone.graph.adjacency, region.points, newly, removed, zone.h_fine)
     new_rows, covered = _rows_on_active_nodes(region, surface, active)
-    surface = surface[covered]
+    surface, surface_owner = surface[covered], surface_owner[covered]
     old_rows, covered = _rows_on_active_nodes(region, model.slave_points[kept], active)
     kept = kept[covered]
     slave_points = np.vstack([model.slave_points[kept], surface])
     slave_kind = np.concatenate([model.slave_kind[kept], np.full(len(surface), NEW_SURFACE)])
     slave_rows = vector_operator(sp.vstack([old_rows, new_rows]).tocsr())
+    slave_owner = np.concatenate([owner[kept], surface_owner])
 
     # broken points next to the removed ones are the new surfaces' failure: the next chip's test
     # does not count them
@@ -189,21 +206,29 @@ def remove_chip(
         slave_points=slave_points,
         slave_kind=slave_kind,
         slave_rows=slave_rows,
+        slave_owner=slave_owner,
     )
     return Removal(new_model, u, new_damage, stiffness, kept, ~active, area, int(points.size))
 
 
-def _new_surface_points(adjacency, points, newly, removed, h_fine) -> np.ndarray:
+def nearest_points(region, points: np.ndarray) -> np.ndarray:
+    """(n,) the integration point nearest each point (which a contact point belongs to)."""
+    return cKDTree(region.points).query(points)[1]
+
+
+def _new_surface_points(adjacency, points, newly, removed, h_fine) -> tuple[np.ndarray, np.ndarray]:
     """Contact points on the surfaces a chip leaves: midpoints of the graph's edges from a newly
-    removed to a remaining point, thinned to about one per half finest cell."""
+    removed to a remaining point, thinned to about one per half finest cell; and the remaining
+    point of each edge (the point it belongs to)."""
     A = adjacency.tocoo()
     across = newly[A.row] & ~removed[A.col]
     mid = 0.5 * (points[A.row[across]] + points[A.col[across]])
     if len(mid) == 0:
-        return np.zeros((0, 2))
+        return np.zeros((0, 2)), np.zeros(0, np.int64)
     key = np.floor(mid / (0.5 * h_fine)).astype(np.int64)
     _, first = np.unique(key, axis=0, return_index=True)
-    return mid[np.sort(first)]
+    first = np.sort(first)
+    return mid[first], A.col[across][first]
 
 
 def _rows_on_active_nodes(region, points: np.ndarray, active: np.ndarray) -> tuple[sp.csr_matrix, np.ndarray]:

@@ -170,7 +170,10 @@ def _simulate(model, emit, show_progress: bool) -> SimulationResult:
             progress=lambda s, row: bar.update(task, completed=s.advance, fc=s.forces[0], ft=s.forces[1]),
             log=emit,
         )
-        bar.update(task, completed=total if result.stop_reason == "chips" else result.final.advance)
+        if case.multi_chip:
+            bar.update(task, total=result.final.advance, completed=result.final.advance)
+        else:
+            bar.update(task, completed=total if result.chip_complete else result.final.advance)
     return result
 
 

@@ -136,6 +136,7 @@ class _Increment:
     loops: int
     chip: bool
     stiffness_damage: DamageState  # the damage `stiffness` is that of (before a completing check)
+    base_tangent: np.ndarray  # the contact tangent's symmetric part at the converged state
 
 
 @with_serial_openblas
@@ -178,14 +179,15 @@ def simulate(
     first: dict = {}  # the first chip's peak and completing forces: the paper's quantities
     peak = [-np.inf, -np.inf]  # since the start or the last chip
     chip_start = 0.0  # advance at which the present chip began (0, or the last removal)
-    wanted, limit = case.chips_wanted, (case.cut_limit_mm if case.multi_chip else np.inf)
+    wanted = case.chips_wanted
+    limit = case.cut_limit_mm if case.multi_chip or case.cut_length_mm is not None else np.inf
     stop, stop_message = "max_advance", None
     while True:
-        if state.advance >= chip_start + case.max_advance_mm - 1e-12:
-            stop = "max_advance"
-            break
         if state.advance >= limit - 1e-12:
             stop = "cut_length" if case.cut_length_mm is not None else "fine_zone"
+            break
+        if state.advance >= chip_start + case.max_advance_mm - 1e-12:
+            stop = "max_advance"
             break
         target = min(state.advance + step, chip_start + case.max_advance_mm, limit)
         if chips and state.n_active == 0 and cutbacks_in_row == 0:
@@ -221,6 +223,17 @@ def simulate(
         cutbacks_in_row = 0
         counters.increments += 1
         state, committed_eq, committed_K, chip = inc.state, inc.equilibrium, inc.stiffness, inc.chip
+        gone = None
+        if chip:
+            t = time.perf_counter()
+            gone = chip_points(model, state.damage, state.advance)
+            counters.times["assembly"] += time.perf_counter() - t
+            if wanted > 1 and not gone.any():
+                # cutting on, a chip counts when it cuts material off: until then the path's
+                # failure is kept (and the stiffness brought up to it) and the cut goes on
+                emit(f"# chip path complete at advance {state.advance:.6f} mm but no material cut off yet")
+                committed_eq, committed_K = _catch_up(model, inc, state.damage)
+                chip = False
         fc, ft = state.forces
         peak = [max(peak[0], fc), max(peak[1], ft)]
         row = history_row(state, failure, inc.iterations, inc.rel_residual, inc.loops, len(chips) + chip)
@@ -235,36 +248,29 @@ def simulate(
             continue
         if not first:
             first = {"peak": tuple(peak), "forces": state.forces, "advance": state.advance}
-        t = time.perf_counter()
-        gone = chip_points(model, state.damage, state.advance)
-        counters.times["assembly"] += time.perf_counter() - t
         if len(chips) + 1 >= wanted:
             area = float(model.region.weights[gone].sum())
             chips.append(_record(len(chips) + 1, state, peak, area, int(gone.sum())))
             stop = "chips"
             break
-        if not gone.any():
-            # the path is complete but cuts nothing off yet: cut on, the next check decides
-            emit(f"# chip path complete at advance {state.advance:.6f} mm but no material cut off yet")
-            continue
         t = time.perf_counter()
         removal = remove_chip(model, state.u, state.damage, committed_K, gone)
         chips.append(_record(len(chips) + 1, state, peak, removal.area_mm2, removal.points))
         emit(
             f"# chip {len(chips)} removed at advance {state.advance:.6f} mm: {removal.points} integration points, "
-            f"{removal.area_mm2:.4g} mm^2, {int(removal.pinned_nodes.sum())} nodes left without support"
+            f"{removal.area_mm2:.4g} mm^2, {int(removal.pinned_nodes.sum())} nodes pinned"
         )
+        before = (model, failure, state, committed_eq, committed_K)
         model, failure, committed_K = removal.model, removal.model.failure, removal.stiffness
         counters.times["assembly"] += time.perf_counter() - t
         kept = removal.kept_slaves
-        fresh = model.slave_points[len(kept) :]
-        fresh_rows = model.slave_rows[2 * len(kept) :]
         base = replace(
             state,
             u=removal.u,
             damage=removal.damage,
-            tangential=np.concatenate([state.tangential[kept], np.zeros(len(fresh))]),
-            slave_positions=np.vstack([state.slave_positions[kept], fresh + (fresh_rows @ removal.u).reshape(-1, 2)]),
+            tangential=np.concatenate([state.tangential[kept], np.zeros(model.n_slaves - len(kept))]),
+            # from the rows and field the contact points have now (pinned nodes take no part)
+            slave_positions=model.slave_points + (model.slave_rows @ removal.u).reshape(-1, 2),
         )
         # the remaining workpiece, re-equilibrated at the same advance without the chip
         committed_eq = Equilibrium(
@@ -273,11 +279,15 @@ def simulate(
         try:
             inc = _increment(model, base, committed_eq, committed_K, state.advance, counters)
         except NewtonFailure as why:
-            raise ConvergenceError(
+            stop_message = (
                 f"the workpiece did not come to equilibrium after chip {len(chips)} was removed at tool advance "
                 f"{state.advance:.6g} mm ({why}). Fix: lower increment_mm (now {case.increment_mm}) or "
                 f"contact_penalty (now {case.contact_penalty})"
-            ) from None
+            )
+            emit(f"# cut ended: {stop_message}")
+            model, failure, state, committed_eq, committed_K = before
+            stop = "no_convergence"
+            break
         state, committed_eq, committed_K = inc.state, inc.equilibrium, inc.stiffness
         if inc.chip:
             # the failure that completed the chip already completes the next: the removal takes
@@ -327,6 +337,26 @@ def simulate(
 
 def _record(index: int, state: State, peak, area: float, points: int) -> ChipRecord:
     return ChipRecord(index, state.advance, area, points, state.forces[0], state.forces[1], peak[0], peak[1])
+
+
+def _catch_up(model: CuttingModel, inc: _Increment, damage: DamageState) -> tuple[Equilibrium, sp.csr_matrix]:
+    """The committed tangent and stiffness of an increment brought up to `damage` (the check
+    that completes a chip path is not re-equilibrated, so its changes are not in them yet)."""
+    eq, K = inc.equilibrium, inc.stiffness
+    points = model.failure.changed_points(inc.stiffness_damage, damage)
+    if points.size == 0:
+        return eq, K
+    change = stiffness_change(
+        model.region,
+        model.pattern,
+        points,
+        model.failure.point_stiffness(inc.stiffness_damage, points),
+        model.failure.point_stiffness(damage, points),
+    )
+    if not change.g.size:
+        return eq, K
+    K = model.pattern.matrix(K.data + change.data)
+    return eq.damaged(K, change, inc.base_tangent), K
 
 
 def _free_advance(model: CuttingModel, state: State, most: float) -> float:
@@ -434,4 +464,6 @@ def _increment(
     # the damage the one that completed it.
     if chip:
         state = replace(state, damage=new)
-    return _Increment(state, eq, K, iterations, sol.relative_residual, loops, chip, damage)
+    return _Increment(
+        state, eq, K, iterations, sol.relative_residual, loops, chip, damage, resp.base_tangent(model.contact_law)
+    )
