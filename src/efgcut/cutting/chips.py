@@ -16,7 +16,9 @@ Removing the chip (`remove_chip`) is done on the fixed cloud rather than by dele
   failure check, and their failure state is frozen;
 - its contact points go, and the new free surfaces (the crack face that is the next step, the
   machined surface under the chip) get new contact points, halfway between a removed and a
-  remaining integration point;
+  remaining integration point; those on the machined surface meet only the clearance face and
+  the edge (material below the cutting plane passes under the edge: a sharp tip's rake face
+  would otherwise catch a surface point at the tip's own height and push it along);
 - nodes whose shape function is below MIN_NODE_SHARE (2 %) at every remaining integration point
   hold almost nothing and are pinned (u = 0, a diagonal entry, their columns taken out of the
   strain operators, so no later damage update couples them again); nodes inside the chip whose
@@ -189,6 +191,8 @@ def remove_chip(
     slave_kind = np.concatenate([model.slave_kind[kept], np.full(len(surface), NEW_SURFACE)])
     slave_rows = vector_operator(sp.vstack([old_rows, new_rows]).tocsr())
     slave_owner = np.concatenate([owner[kept], surface_owner])
+    below = model.slave_below if model.slave_below is not None else np.zeros(model.n_slaves, bool)
+    slave_below = np.concatenate([below[kept], region.points[surface_owner, 1] < zone.y_cut])
 
     # broken points next to the removed ones are the new surfaces' failure: the next chip's test
     # does not count them
@@ -207,6 +211,7 @@ def remove_chip(
         slave_kind=slave_kind,
         slave_rows=slave_rows,
         slave_owner=slave_owner,
+        slave_below=slave_below,
     )
     return Removal(new_model, u, new_damage, stiffness, kept, ~active, area, int(points.size))
 

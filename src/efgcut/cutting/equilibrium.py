@@ -191,7 +191,7 @@ class Equilibrium:
         t = time.perf_counter()
         m = self.model
         x = m.slave_points + (m.slave_rows @ u).reshape(-1, 2)
-        q = m.tool.query(x, advance)
+        q = m.tool.query(x, advance, m.slave_below)
         slip = x - base.slave_positions - np.array([advance - base.advance, 0.0])
         resp = contact_response(q.gap, q.normal, q.dnormal, slip, base.tangential, m.contact_law)
         f_ext = m.slave_rows.T @ resp.force.ravel()

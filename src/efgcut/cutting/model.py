@@ -50,8 +50,10 @@ class CuttingModel:
     failure: FailureModel
     ip_spacing: np.ndarray  # (n_ip,) size of each integration point's share of its cell, mm
     supports_stiffness: sp.csr_matrix | None = None  # the supports' penalty terms alone
-    #: after a chip's removal: (n_slaves,) the integration point each contact point belongs to
+    #: after a chip's removal: (n_slaves,) the integration point each contact point belongs to,
+    #: and which of them are on the machined surface (below the cutting plane: see RigidTool.query)
     slave_owner: np.ndarray | None = None
+    slave_below: np.ndarray | None = None
     timings: dict = field(default_factory=dict, compare=False)
 
     @property

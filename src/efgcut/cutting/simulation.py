@@ -367,7 +367,7 @@ def _free_advance(model: CuttingModel, state: State, most: float) -> float:
         return most
     d, tol = 0.0, 0.01 * model.case.increment_mm
     for _ in range(200):
-        gap = float(model.tool.query(state.slave_positions, state.advance + d).gap.min())
+        gap = float(model.tool.query(state.slave_positions, state.advance + d, model.slave_below).gap.min())
         if gap <= tol or d >= most:
             break
         d += gap

@@ -62,8 +62,10 @@ class RigidTool:
         half = 0.5 * np.arccos(np.clip(self.rake_dir @ self.clearance_dir, -1, 1))
         return tip + bis * self.edge_radius / np.sin(half)
 
-    def query(self, points: np.ndarray, advance: float) -> ToolQuery:
-        """Signed distance to the tool and its gradient at (n, 2) points, tool advanced by `advance`."""
+    def query(self, points: np.ndarray, advance: float, below: np.ndarray | None = None) -> ToolQuery:
+        """Signed distance to the tool and its gradient at (n, 2) points, tool advanced by `advance`.
+        below: (n,) points of the material under the cutting plane, which only the clearance face
+        and the edge can meet (the surfaces a removed chip leaves on the machined surface)."""
         q = np.asarray(points, float) - self.apex(advance)
         normals = np.stack([self.rake_normal, self.clearance_normal])  # (2 faces, 2)
         dirs = np.stack([self.rake_dir, self.clearance_dir])
@@ -87,12 +89,25 @@ class RigidTool:
         if np.any(curved):
             nc = normal[curved]
             dnormal[curved] = (np.eye(2)[None] - nc[:, :, None] * nc[:, None, :]) / r_apex[curved, None, None]
-        return ToolQuery(
-            gap=gap - self.edge_radius,
-            normal=normal,
-            dnormal=dnormal,
-            on_edge=curved & (self.edge_radius > 0),
-        )
+        gap = gap - self.edge_radius
+        on_edge = curved & (self.edge_radius > 0)
+        if below is not None and np.any(below):
+            # Material below the cutting plane passes under the cutting edge: the rake face does
+            # not exist for it. Behind the edge it meets the clearance face; ahead of it, only
+            # the edge (the apex, or the rounded edge about it).
+            behind = below & (along[:, 1] > 0)
+            gap[behind] = d_face[behind, 1] - self.edge_radius
+            normal[behind] = self.clearance_normal
+            dnormal[behind] = 0.0
+            on_edge = on_edge & ~behind
+            ahead = below & ~behind
+            r = np.maximum(r_apex[ahead], 1e-12 * max(self.edge_radius, 1.0))
+            gap[ahead] = r - self.edge_radius
+            normal[ahead] = q[ahead] / r[:, None]
+            n_a = normal[ahead]
+            dnormal[ahead] = (np.eye(2)[None] - n_a[:, :, None] * n_a[:, None, :]) / r[:, None, None]
+            on_edge = on_edge | ahead
+        return ToolQuery(gap=gap, normal=normal, dnormal=dnormal, on_edge=on_edge)
 
     def outline(self, advance: float, length: float = 1.0, n_arc: int = 24) -> np.ndarray:
         """Tool outline (m, 2), from the end of the rake face round the tip to the clearance face."""
