@@ -22,7 +22,7 @@ def first_chip():
     assert result.chip_complete
     state = result.final
     chip = chip_points(model, state.damage, state.advance)
-    removal = remove_chip(model, state.u, state.damage, model.stiffness_intact, chip)
+    removal = remove_chip(model, state.u, state.damage, model.stiffness_intact, chip, state.advance)
     return model, state, chip, removal
 
 

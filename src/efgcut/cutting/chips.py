@@ -3,7 +3,8 @@
 When the failure model reports a complete chip, the chip is found on the connectivity graph of
 the chip zone, in the uncut layer (above the cutting plane): the broken points (those the chip
 test counts) connected to the tool tip and to the free surface, and whatever part of the layer
-they cut off from the rest of it (the part that reaches the far end of the fine zone). Under the
+they cut off from the rest of it (the part that reaches the far end of the fine zone), and the
+layer material the tool has passed through (whose undeformed place it occupies). Under the
 paper's instant degradation the failure that completes a chip is a wide zone rather than a line
 (at 4,000 nodes the broken zone reaches 0.45, 0.57 and 0.70 mm ahead of the tip at theta 15, 45
 and 90 when the first chip completes), so the chip is that zone: material that has lost its
@@ -106,9 +107,16 @@ def chip_points(model: CuttingModel, damage: DamageState, advance: float) -> np.
     if not far.any():
         # the far end of the layer is broken too: nothing tells the rest of the layer from a
         # cut-off part, so only the path leaves
-        return path
+        return path | (layer & swept_points(model, advance))
     rest = np.isin(labels, np.unique(labels[far])) & free
-    return layer & ~rest
+    return layer & (~rest | swept_points(model, advance))
+
+
+def swept_points(model: CuttingModel, advance: float) -> np.ndarray:
+    """(n_ip,) the integration points whose undeformed place the tool now occupies: material the
+    tool has passed through cannot stay with the workpiece (unloaded, it would spring back into
+    the tool), so it goes with the chip."""
+    return model.tool.query(model.region.points, advance).gap < 0
 
 
 @dataclass(frozen=True)
@@ -144,6 +152,7 @@ def remove_chip(
     damage: DamageState,
     K: sp.csr_matrix,
     chip: np.ndarray,
+    advance: float,
 ) -> Removal:
     """Take the chip's points (chip: (n_ip,) bool) out of the model; see the module docstring.
     damage: the state that completed the chip (its stiffness is assembled anew; K gives only the
@@ -183,6 +192,9 @@ def remove_chip(
     owner = model.slave_owner if model.slave_owner is not None else nearest_points(region, model.slave_points)
     kept = np.flatnonzero(~removed[owner])
     surface, surface_owner = _new_surface_points(zone.graph.adjacency, region.points, newly, removed, zone.h_fine)
+    # none where the tool has passed through (the material there has left with the chip)
+    outside = model.tool.query(surface, advance).gap >= 0
+    surface, surface_owner = surface[outside], surface_owner[outside]
     new_rows, covered = _rows_on_active_nodes(region, surface, active)
     surface, surface_owner = surface[covered], surface_owner[covered]
     old_rows, covered = _rows_on_active_nodes(region, model.slave_points[kept], active)

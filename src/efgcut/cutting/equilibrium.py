@@ -180,11 +180,23 @@ def initial_tangent(
 class Equilibrium:
     """Newton-Raphson at a fixed tool advance for one stiffness (one damage state)."""
 
-    def __init__(self, model: CuttingModel, stiffness: sp.csr_matrix, tangent: Tangent, counters: Counters):
+    def __init__(
+        self,
+        model: CuttingModel,
+        stiffness: sp.csr_matrix,
+        tangent: Tangent,
+        counters: Counters,
+        force_scale: float = 0.0,
+    ):
+        """force_scale (N/mm): the smallest force the residual is measured against. 0 before the
+        first chip, where the contact force is that scale; after a chip's removal the workpiece
+        can be free of the tool, and then only the forces it carried give the residual a scale."""
         self.model, self.K, self.tangent, self.counters = model, stiffness, tangent, counters
+        self.force_scale = force_scale
 
     def damaged(self, stiffness: sp.csr_matrix, change: StiffnessChange, base_tangent: np.ndarray) -> Equilibrium:
-        return Equilibrium(self.model, stiffness, self.tangent.damaged(stiffness, change, base_tangent), self.counters)
+        tangent = self.tangent.damaged(stiffness, change, base_tangent)
+        return Equilibrium(self.model, stiffness, tangent, self.counters, self.force_scale)
 
     def residual(self, u: np.ndarray, base, advance: float) -> Residual:
         """r(u) at tool advance `advance`, friction measured from the converged state `base`."""
@@ -204,7 +216,7 @@ class Equilibrium:
         iteration); raises NewtonFailure if it does not get there."""
         m, case = self.model, self.model.case
         u = u0.copy()
-        floor = 1e-9 * m.contact_law.alpha_n * m.workpiece.h_fine
+        floor = max(1e-9 * m.contact_law.alpha_n * m.workpiece.h_fine, self.force_scale)
         res = self.residual(u, base, advance)
         first = None
         for it in range(case.max_newton_iterations + 1):

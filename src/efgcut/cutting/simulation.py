@@ -182,6 +182,7 @@ def simulate(
     wanted = case.chips_wanted
     limit = case.cut_limit_mm if case.multi_chip or case.cut_length_mm is not None else np.inf
     stop, stop_message = "max_advance", None
+    force_scale = 0.0
     while True:
         if state.advance >= limit - 1e-12:
             stop = "cut_length" if case.cut_length_mm is not None else "fine_zone"
@@ -254,7 +255,7 @@ def simulate(
             stop = "chips"
             break
         t = time.perf_counter()
-        removal = remove_chip(model, state.u, state.damage, committed_K, gone)
+        removal = remove_chip(model, state.u, state.damage, committed_K, gone, state.advance)
         chips.append(_record(len(chips) + 1, state, peak, removal.area_mm2, removal.points))
         emit(
             f"# chip {len(chips)} removed at advance {state.advance:.6f} mm: {removal.points} integration points, "
@@ -273,8 +274,10 @@ def simulate(
             slave_positions=model.slave_points + (model.slave_rows @ removal.u).reshape(-1, 2),
         )
         # the remaining workpiece, re-equilibrated at the same advance without the chip
+        # from here on the residual is measured against at least the force the first chip took
+        force_scale = max(force_scale, float(np.hypot(*state.forces)), float(np.hypot(*first["peak"])))
         committed_eq = Equilibrium(
-            model, committed_K, _fresh_tangent(tangent, model, committed_K, counters, patterns), counters
+            model, committed_K, _fresh_tangent(tangent, model, committed_K, counters, patterns), counters, force_scale
         )
         try:
             inc = _increment(model, base, committed_eq, committed_K, state.advance, counters)
