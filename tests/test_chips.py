@@ -88,9 +88,13 @@ def test_the_next_chip_does_not_count_the_failure_the_last_one_left(first_chip):
     assert removal.damage.settled.any()
 
 
-def test_a_multi_chip_cut_forms_its_chips_and_reports_forces_after_the_first():
-    case = make_case(nodes=1200, fibre_angle_deg=45.0, chips=2)
-    result = simulate(build_model(case))
+@pytest.fixture(scope="module")
+def two_chips():
+    return simulate(build_model(make_case(nodes=1200, fibre_angle_deg=45.0, chips=2)))
+
+
+def test_a_multi_chip_cut_forms_its_chips_and_reports_forces_after_the_first(two_chips):
+    result = two_chips
     assert len(result.chips) == 2 and result.stop_reason == "chips"
     first, second = result.chips
     assert first.advance_mm < second.advance_mm
@@ -155,3 +159,21 @@ def test_a_cut_length_ends_the_cut_there():
     assert result.stop_reason == "cut_length"
     assert result.final.advance == pytest.approx(0.002)
     assert not result.chips and result.steady is None
+
+
+def test_paraview_shows_a_removed_chip_gone(two_chips, tmp_path):
+    import meshio
+
+    from efgcut.io.vtk import VtkWriter
+
+    result = two_chips
+    writer = VtkWriter(tmp_path, result.model)
+    writer.write(0, result.snapshots[0])
+    writer.write(1, result.snapshots[-1])
+    removed = result.snapshots[-1].damage.removed
+    before = meshio.read(tmp_path / "vtk" / "points_0000.vtu")
+    after = meshio.read(tmp_path / "vtk" / "points_0001.vtu")
+    assert len(before.points) == result.model.region.n_points
+    assert len(after.points) == result.model.region.n_points - int(removed.sum())
+    nodes_after = meshio.read(tmp_path / "vtk" / "workpiece_0001.vtu")
+    assert len(nodes_after.points) < result.model.region.n_nodes
