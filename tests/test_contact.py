@@ -182,22 +182,24 @@ def test_newton_converges_quadratically_on_a_smooth_contact_step():
 
 
 def test_the_machined_surface_passes_under_the_edge():
-    """A point of the material below the cutting plane meets only the clearance face and the edge:
-    a sharp tool passing a surface point at its own height does not catch it on the rake face."""
-    tool = RigidTool(rake_deg=5.0, clearance_deg=6.0, edge_radius=0.0, tip=(0.0, 0.0))
+    """A point of the material below the cutting plane sees the edge rounded to passing_radius: a
+    sharp tool passing a surface point a hair above its path catches it on the rake face (and
+    pushes it along); the rounded edge turns it under, with a gap that is continuous."""
+    tool = RigidTool(rake_deg=5.0, clearance_deg=6.0, edge_radius=0.0, tip=(0.0, 0.0), passing_radius=0.005)
     point = np.array([[0.001, 2e-6]])  # on the surface, 2 um above the tip's path
-    advances = np.linspace(0.0009, 0.0011, 2001)
+    step = 1e-7
+    advances = np.arange(0.0009, 0.0011, step)
     full = [tool.query(point, a) for a in advances]
     under = [tool.query(point, a, below=np.array([True])) for a in advances]
     touch = next(k for k, q in enumerate(full) if q.gap[0] <= 0)
-    # the whole tool meets it with the rake face, which pushes it along ahead of the tip ...
-    assert full[touch].normal[0, 0] > 0.99
-    # ... the edge lets it pass underneath: never more than a hair inside, pushed down once behind
-    assert min(q.gap[0] for q in under) > -2.1e-6
-    inside = [q for q in under if q.gap[0] < 0]
-    assert inside and all(q.normal[0, 1] < 0 for q in inside)
-    # behind the edge: the distance to the clearance face, as for any point
-    behind = np.array([[-0.001, -0.0002]])
+    assert full[touch].normal[0, 0] > 0.99  # the rake face, pushing it ahead of the tool
+    gaps = np.array([q.gap[0] for q in under])
+    assert np.all(np.abs(np.diff(gaps)) <= step * (1 + 1e-6))  # 1-Lipschitz in the advance: no snap
+    # it passes under the edge: never more than a hair inside, and then pushed down
+    assert gaps.min() > -2e-6
+    assert all(q.normal[0, 1] < 0 for q in under if q.gap[0] < 0)
+    # behind the edge: the clearance face, as for any point
+    behind = np.array([[-0.05, -0.0002]])  # well behind the rounding
     a = tool.query(behind, 0.0)
     b = tool.query(behind, 0.0, below=np.array([True]))
     assert b.gap[0] == pytest.approx(a.gap[0]) and np.allclose(b.normal, a.normal)

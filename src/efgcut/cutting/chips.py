@@ -17,9 +17,10 @@ Removing the chip (`remove_chip`) is done on the fixed cloud rather than by dele
   failure check, and their failure state is frozen;
 - its contact points go, and the new free surfaces (the crack face that is the next step, the
   machined surface under the chip) get new contact points, halfway between a removed and a
-  remaining integration point; those on the machined surface meet only the clearance face and
-  the edge (material below the cutting plane passes under the edge: a sharp tip's rake face
-  would otherwise catch a surface point at the tip's own height and push it along);
+  remaining integration point; those on the machined surface see the edge rounded to at least a
+  quarter of the finest cell (material below the cutting plane passes under the edge: a sharp
+  tip's rake face would otherwise catch a surface point at the tip's own height and push it
+  along, which no increment gets past);
 - nodes whose shape function is below MIN_NODE_SHARE (2 %) at every remaining integration point
   hold almost nothing and are pinned (u = 0, a diagonal entry, their columns taken out of the
   strain operators, so no later damage update couples them again); nodes inside the chip whose

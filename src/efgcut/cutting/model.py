@@ -101,7 +101,11 @@ def build_model(case: CuttingCase) -> CuttingModel:
 
     t = time.perf_counter()
     nodes = wp.nodes
-    tool = RigidTool(case.rake_deg, case.clearance_deg, case.edge_radius_mm, (wp.x_tip, yc))
+    # the machined surface that a removed chip leaves passes under an edge rounded to at least a
+    # quarter of the finest cell (chips.py); nothing else sees that radius
+    tool = RigidTool(
+        case.rake_deg, case.clearance_deg, case.edge_radius_mm, (wp.x_tip, yc), passing_radius=0.25 * wp.h_fine
+    )
     x_top = float(wp.step_x(case.height_mm))
     kinds = np.full(len(nodes), -1)
     kinds[wp.on_machined_surface(nodes) & (nodes[:, 0] >= wp.x_tip - case.fine_behind_mm)] = 2

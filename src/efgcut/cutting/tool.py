@@ -9,7 +9,7 @@ distance is exact: negative inside the tool.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -31,6 +31,9 @@ class RigidTool:
     clearance_deg: float
     edge_radius: float
     tip: tuple[float, float]
+    #: the edge radius (mm) the machined surface below the cutting plane sees (query's `below`):
+    #: at least the resolution of the cloud, so that a sharp edge does not catch it
+    passing_radius: float = 0.0
 
     @property
     def rake_dir(self) -> np.ndarray:
@@ -64,8 +67,8 @@ class RigidTool:
 
     def query(self, points: np.ndarray, advance: float, below: np.ndarray | None = None) -> ToolQuery:
         """Signed distance to the tool and its gradient at (n, 2) points, tool advanced by `advance`.
-        below: (n,) points of the material under the cutting plane, which only the clearance face
-        and the edge can meet (the surfaces a removed chip leaves on the machined surface)."""
+        below: (n,) points of the material under the cutting plane (the surfaces a removed chip
+        leaves on the machined surface), which see the edge rounded to passing_radius."""
         q = np.asarray(points, float) - self.apex(advance)
         normals = np.stack([self.rake_normal, self.clearance_normal])  # (2 faces, 2)
         dirs = np.stack([self.rake_dir, self.clearance_dir])
@@ -91,22 +94,18 @@ class RigidTool:
             dnormal[curved] = (np.eye(2)[None] - nc[:, :, None] * nc[:, None, :]) / r_apex[curved, None, None]
         gap = gap - self.edge_radius
         on_edge = curved & (self.edge_radius > 0)
-        if below is not None and np.any(below):
-            # Material below the cutting plane passes under the cutting edge: the rake face does
-            # not exist for it. Behind the edge it meets the clearance face; ahead of it, only
-            # the edge (the apex, or the rounded edge about it).
-            behind = below & (along[:, 1] > 0)
-            gap[behind] = d_face[behind, 1] - self.edge_radius
-            normal[behind] = self.clearance_normal
-            dnormal[behind] = 0.0
-            on_edge = on_edge & ~behind
-            ahead = below & ~behind
-            r = np.maximum(r_apex[ahead], 1e-12 * max(self.edge_radius, 1.0))
-            gap[ahead] = r - self.edge_radius
-            normal[ahead] = q[ahead] / r[:, None]
-            n_a = normal[ahead]
-            dnormal[ahead] = (np.eye(2)[None] - n_a[:, :, None] * n_a[:, None, :]) / r[:, None, None]
-            on_edge = on_edge | ahead
+        if below is not None and np.any(below) and self.passing_radius > self.edge_radius:
+            # Material below the cutting plane passes under the cutting edge. A sharp edge would
+            # catch a surface point at its own height on the rake face and push it along, or,
+            # without the rake face, snap it from the edge to the clearance face; the edge rounded
+            # to passing_radius (the faces stay where they are) turns it under smoothly.
+            edge = replace(self, edge_radius=self.passing_radius, passing_radius=0.0).query(points[below], advance)
+            gap[below], normal[below], dnormal[below], on_edge[below] = (
+                edge.gap,
+                edge.normal,
+                edge.dnormal,
+                edge.on_edge,
+            )
         return ToolQuery(gap=gap, normal=normal, dnormal=dnormal, on_edge=on_edge)
 
     def outline(self, advance: float, length: float = 1.0, n_arc: int = 24) -> np.ndarray:
