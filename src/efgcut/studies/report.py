@@ -194,16 +194,21 @@ def forces_plot(rows, ref, others=None) -> Figure:
                 ms=4,
                 label=f"$F_t$ {tag}" if tag else "efgcut $F_t$ (peak)",
             )
-        pts = sorted((t, v) for (rk, t), v in ref.items() if rk == rake)
-        if pts:
-            ax.plot(*zip(*pts), "k*", ms=11, label="paper's EFG $F_c$ (text)")
-        ax.set_title(f"rake {rake:g}°")
-        ax.set_xlabel("fibre angle θ (deg)")
-        ax.grid(alpha=0.3)
+        _rake_panel(ax, ref, rake)
     axes[0][0].set_ylabel("peak force (N/mm)")
     axes[0][-1].legend(fontsize=7)
     fig.suptitle(f"Stars: {SOURCE}", fontsize=7)
     return fig
+
+
+def _rake_panel(ax, ref, rake) -> None:
+    """The paper's stated cutting forces at this rake as stars, and the panel's title and axes."""
+    pts = sorted((t, v) for (rk, t), v in ref.items() if rk == rake)
+    if pts:
+        ax.plot(*zip(*pts), "k*", ms=11, label="paper's EFG $F_c$ (text)")
+    ax.set_title(f"rake {rake:g}°")
+    ax.set_xlabel("fibre angle θ (deg)")
+    ax.grid(alpha=0.3)
 
 
 def forces_figure(rows, ref, others=None) -> bytes:
@@ -248,12 +253,7 @@ def steady_plot(rows, ref, others=None) -> Figure:
                 ("peak_thrust_force", ":s", "first-chip peak $F_t$", {"alpha": 0.45, "mfc": "none", "ms": 4}),
             ):
                 ax.plot(th, [_number(r, key) for r in sel], fmt, color=colour, label=f"{name}{tag}", **extra)
-        pts = sorted((t, v) for (rk, t), v in ref.items() if rk == rake)
-        if pts:
-            ax.plot(*zip(*pts), "k*", ms=11, label="paper's EFG $F_c$ (text)")
-        ax.set_title(f"rake {rake:g}°")
-        ax.set_xlabel("fibre angle θ (deg)")
-        ax.grid(alpha=0.3)
+        _rake_panel(ax, ref, rake)
     axes[0][0].set_ylabel("force (N/mm)")
     axes[0][-1].legend(fontsize=7)
     fig.suptitle(f"Mean over the cut after the first chip. Stars: {SOURCE}", fontsize=7)
