@@ -5,7 +5,14 @@ import pytest
 from scipy.spatial import cKDTree
 
 from efgcut.assembly import assemble_stiffness
-from efgcut.cutting.chips import NEW_SURFACE, active_nodes, chip_points, remove_chip
+from efgcut.cutting.chips import (
+    CONTACT_NODE_SHARE,
+    NEW_SURFACE,
+    active_nodes,
+    chip_points,
+    node_share,
+    remove_chip,
+)
 from efgcut.cutting.config import make_case
 from efgcut.cutting.failure import stiffness_change
 from efgcut.cutting.model import build_model
@@ -73,8 +80,11 @@ def test_a_removed_chip_carries_no_load_and_no_contact(first_chip):
     ip = model.region.points
     half = np.linalg.norm(new.slave_points[fresh] - ip[new.slave_owner[fresh]], axis=1)
     assert np.all(half <= 0.8 * model.ip_spacing[new.slave_owner[fresh]] * (1 + 1e-9))
-    # no contact point leans on a pinned node
+    # no contact point leans on a pinned node, nor on one the chip cut almost off (soft)
     rows = new.slave_rows[:, np.repeat(removal.pinned_nodes, 2)]
+    assert rows.nnz == 0 or np.abs(rows.data).max() == 0.0
+    weak = node_share(model.region, removal.damage.removed) < CONTACT_NODE_SHARE
+    rows = new.slave_rows[:, np.repeat(weak, 2)]
     assert rows.nnz == 0 or np.abs(rows.data).max() == 0.0
     # the chip's failure modes are frozen: a later check cannot change them
     later = new.failure.evaluate(removal.u * 3.0, state.advance, removal.damage)

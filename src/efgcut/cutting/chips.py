@@ -138,13 +138,22 @@ class Removal:
 #: holds almost nothing, and its stiffness (of the order of the square of that share) would make
 #: the matrix nearly singular.
 MIN_NODE_SHARE = 0.02
+#: Contact points lean only on nodes whose share is at least this (in an intact cloud every node
+#: has 0.22 or more): a node the chip cut almost off is soft, and a contact force on it moves it
+#: far enough in one Newton step to drive its contact point deep into the tool.
+CONTACT_NODE_SHARE = 0.2
+
+
+def node_share(region, removed: np.ndarray) -> np.ndarray:
+    """(n_nodes,) the largest value of each node's shape function at a remaining integration point."""
+    phi = region.phi[np.flatnonzero(~removed)]
+    return np.asarray(abs(phi).max(axis=0).todense()).ravel()
 
 
 def active_nodes(region, removed: np.ndarray) -> np.ndarray:
     """(n_nodes,) whether a node still carries a share of the remaining material: its shape
     function reaches MIN_NODE_SHARE at a remaining integration point."""
-    phi = region.phi[np.flatnonzero(~removed)]
-    return np.asarray(abs(phi).max(axis=0).todense()).ravel() >= MIN_NODE_SHARE
+    return node_share(region, removed) >= MIN_NODE_SHARE
 
 
 def remove_chip(
@@ -164,7 +173,9 @@ def remove_chip(
     points = np.flatnonzero(newly)
     area = float(region.weights[points].sum())
     removed = before | newly
-    active = active_nodes(region, removed)
+    share = node_share(region, removed)
+    active = share >= MIN_NODE_SHARE
+    strong = share >= CONTACT_NODE_SHARE
     pinned_dof = np.repeat(~active, 2)
     # the pinned nodes' columns leave the strain operators, so that neither this assembly nor any
     # later damage update couples them again
@@ -196,9 +207,9 @@ def remove_chip(
     # none where the tool has passed through (the material there has left with the chip)
     outside = model.tool.query(surface, advance).gap >= 0
     surface, surface_owner = surface[outside], surface_owner[outside]
-    new_rows, covered = _rows_on_active_nodes(region, surface, active)
+    new_rows, covered = _rows_on_nodes(region, surface, strong)
     surface, surface_owner = surface[covered], surface_owner[covered]
-    old_rows, covered = _rows_on_active_nodes(region, model.slave_points[kept], active)
+    old_rows, covered = _rows_on_nodes(region, model.slave_points[kept], strong)
     kept = kept[covered]
     slave_points = np.vstack([model.slave_points[kept], surface])
     slave_kind = np.concatenate([model.slave_kind[kept], np.full(len(surface), NEW_SURFACE)])
@@ -249,14 +260,14 @@ def _new_surface_points(adjacency, points, newly, removed, h_fine) -> tuple[np.n
     return mid[first], A.col[across][first]
 
 
-def _rows_on_active_nodes(region, points: np.ndarray, active: np.ndarray) -> tuple[sp.csr_matrix, np.ndarray]:
-    """(n, n_nodes) MLS shape functions at points from the active nodes only (pinned nodes carry
-    nothing, so a contact point must not lean on them), and which points have them: a point that
-    too few active nodes cover (at the edge of a removed chip) is no contact point any more."""
+def _rows_on_nodes(region, points: np.ndarray, nodes: np.ndarray) -> tuple[sp.csr_matrix, np.ndarray]:
+    """(n, n_nodes) MLS shape functions at points from the given nodes only (a mask: those with
+    at least CONTACT_NODE_SHARE), and which points have them: a point that too few of them cover
+    (at the edge of a removed chip) is no contact point any more."""
     n = len(points)
     if n == 0:
         return sp.csr_matrix((0, region.n_nodes)), np.zeros(0, bool)
-    idx = np.flatnonzero(active)
+    idx = np.flatnonzero(nodes)
 
     def rows(p):
         sf = shape_functions(p, region.nodes[idx], region.radii[idx], region.weight, region.support, False)
