@@ -32,7 +32,7 @@ rebuilding them without the chip's nodes would leave the points on the new, irre
 with nodes on one side only, where the moment matrix of a d_max = 1.5 cloud goes singular. There
 is no coupling across the crack because there is nothing left across it, no spurious stiffness
 because the chip's points carry none, and no singular stiffness because every remaining degree
-of freedom is either supported by remaining points or pinned (`check_supported`).
+of freedom is either supported by remaining points or pinned.
 """
 
 from __future__ import annotations
@@ -78,11 +78,6 @@ class ChipRecord:
             "peak_cutting_force": self.peak_cutting_force,
             "peak_thrust_force": self.peak_thrust_force,
         }
-
-
-def current_points(model: CuttingModel, u: np.ndarray) -> np.ndarray:
-    """(n_ip, 2) deformed positions of the integration points."""
-    return model.region.points + (vector_operator(model.region.phi) @ u).reshape(-1, 2)
 
 
 def chip_points(model: CuttingModel, damage: DamageState, advance: float) -> np.ndarray:
@@ -286,9 +281,3 @@ def _rows_on_nodes(region, points: np.ndarray, nodes: np.ndarray) -> tuple[sp.cs
             except SingularMomentMatrixError:
                 pass
         return (sp.vstack(parts).tocsr() if parts else sp.csr_matrix((0, region.n_nodes))), covered
-
-
-def check_supported(stiffness: sp.csr_matrix, pinned_nodes: np.ndarray) -> None:
-    """Raise AssertionError if a degree of freedom has no stiffness (for the tests)."""
-    diag = stiffness.diagonal()
-    assert np.all(diag > 0), f"{int((diag <= 0).sum())} degrees of freedom without stiffness"

@@ -166,14 +166,21 @@ TANGENTS = ("lowrank", "direct")
 
 
 def initial_tangent(
-    kind: str, model: CuttingModel, stiffness: sp.csr_matrix, counters: Counters
+    kind: str,
+    model: CuttingModel,
+    stiffness: sp.csr_matrix,
+    counters: Counters,
+    patterns: PatternSolver | None = None,
 ) -> tuple[Tangent, PatternSolver | None]:
-    """The tangent strategy named `kind` (one of TANGENTS) for the intact stiffness."""
+    """The tangent strategy named `kind` (one of TANGENTS) for a stiffness with no contact yet:
+    the intact one, or one a chip's removal rebuilt on the same sparsity pattern (then pass the
+    run's `patterns`, so a low-rank tangent keeps the factorisation's analysis)."""
     if kind == "direct":
         return DirectTangent(model, stiffness, counters), None
     if kind != "lowrank":
         raise ValueError(f"tangent must be one of {TANGENTS}, not {kind!r}")
-    patterns = PatternSolver(model.pattern, model.case.linear_solver, model.region.symmetric)
+    if patterns is None:
+        patterns = PatternSolver(model.pattern, model.case.linear_solver, model.region.symmetric)
     return LowRankTangent(model, stiffness, counters, patterns), patterns
 
 

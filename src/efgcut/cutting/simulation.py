@@ -22,7 +22,7 @@ from ..contact import OPEN, SLIP, STICK, ContactResponse
 from ..errors import ConvergenceError
 from ..solver.threads import with_serial_openblas
 from .chips import ChipRecord, chip_points, remove_chip
-from .equilibrium import Counters, DirectTangent, Equilibrium, LowRankTangent, NewtonFailure, initial_tangent
+from .equilibrium import Counters, Equilibrium, NewtonFailure, initial_tangent
 from .failure import MODE_COLUMNS, DamageState, FailureModel, stiffness_change
 from .model import CuttingModel
 
@@ -277,7 +277,11 @@ def simulate(
         # from here on the residual is measured against at least the force the first chip took
         force_scale = max(force_scale, float(np.hypot(*state.forces)), float(np.hypot(*first["peak"])))
         committed_eq = Equilibrium(
-            model, committed_K, _fresh_tangent(tangent, model, committed_K, counters, patterns), counters, force_scale
+            model,
+            committed_K,
+            initial_tangent(tangent, model, committed_K, counters, patterns)[0],
+            counters,
+            force_scale,
         )
         try:
             inc = _increment(model, base, committed_eq, committed_K, state.advance, counters)
@@ -375,14 +379,6 @@ def _free_advance(model: CuttingModel, state: State, most: float) -> float:
             break
         d += gap
     return min(d, most)
-
-
-def _fresh_tangent(kind: str, model: CuttingModel, stiffness: sp.csr_matrix, counters: Counters, patterns):
-    """A tangent for a model whose stiffness and contact points a chip's removal changed: the
-    same sparsity pattern, so a low-rank tangent keeps the factorisation's analysis."""
-    if kind == "direct":
-        return DirectTangent(model, stiffness, counters)
-    return LowRankTangent(model, stiffness, counters, patterns)
 
 
 def steady_forces(history: list[dict], chips: list[ChipRecord]) -> dict | None:

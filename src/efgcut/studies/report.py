@@ -162,10 +162,10 @@ def _with_defaults(rows, base=None):
     return filled
 
 
-def forces_plot(rows, ref, others=None) -> Figure:
-    """Peak Fc and Ft against fibre angle, one panel per rake angle, one pair of lines per
-    combination of the other swept settings (others; inferred from rows when None), with the
-    paper's stated cutting forces as stars."""
+def _per_rake(rows, ref, others, draw, ylabel: str, title: str) -> Figure:
+    """One panel per rake angle with the paper's stated cutting forces as stars; in each,
+    draw(ax, th, sel, tag, colour) once per combination of the other swept settings (others;
+    inferred from rows when None), with its cases sorted by fibre angle."""
     rows = _with_defaults(rows)
     if others is None:
         others = [k for k in swept_axes(rows) if k not in ("rake_deg", "fibre_angle_deg")]
@@ -176,39 +176,43 @@ def forces_plot(rows, ref, others=None) -> Figure:
         groups = _groups([r for r in rows if _rake(r) == rake], others)
         for i, (values, sel) in enumerate(groups):
             sel = sorted(sel, key=_theta)
-            th = [_theta(r) for r in sel]
             tag = ", ".join(_label(k, v) for k, v in zip(others, values))
-            colour = colours[i % len(colours)]
-            ax.plot(
-                th,
-                [r["peak_cutting_force"] for r in sel],
-                "-o",
-                color=colour,
-                label=f"$F_c$ {tag}" if tag else "efgcut $F_c$ (peak)",
-            )
-            ax.plot(
-                th,
-                [r["peak_thrust_force"] for r in sel],
-                "--s",
-                color=colour,
-                ms=4,
-                label=f"$F_t$ {tag}" if tag else "efgcut $F_t$ (peak)",
-            )
-        _rake_panel(ax, ref, rake)
-    axes[0][0].set_ylabel("peak force (N/mm)")
+            draw(ax, [_theta(r) for r in sel], sel, tag, colours[i % len(colours)])
+        pts = sorted((t, v) for (rk, t), v in ref.items() if rk == rake)
+        if pts:
+            ax.plot(*zip(*pts), "k*", ms=11, label="paper's EFG $F_c$ (text)")
+        ax.set_title(f"rake {rake:g}°")
+        ax.set_xlabel("fibre angle θ (deg)")
+        ax.grid(alpha=0.3)
+    axes[0][0].set_ylabel(ylabel)
     axes[0][-1].legend(fontsize=7)
-    fig.suptitle(f"Stars: {SOURCE}", fontsize=7)
+    fig.suptitle(title, fontsize=7)
     return fig
 
 
-def _rake_panel(ax, ref, rake) -> None:
-    """The paper's stated cutting forces at this rake as stars, and the panel's title and axes."""
-    pts = sorted((t, v) for (rk, t), v in ref.items() if rk == rake)
-    if pts:
-        ax.plot(*zip(*pts), "k*", ms=11, label="paper's EFG $F_c$ (text)")
-    ax.set_title(f"rake {rake:g}°")
-    ax.set_xlabel("fibre angle θ (deg)")
-    ax.grid(alpha=0.3)
+def forces_plot(rows, ref, others=None) -> Figure:
+    """Peak Fc and Ft against fibre angle, one panel per rake angle, one pair of lines per
+    combination of the other swept settings (others; inferred from rows when None), with the
+    paper's stated cutting forces as stars."""
+
+    def draw(ax, th, sel, tag, colour):
+        ax.plot(
+            th,
+            [r["peak_cutting_force"] for r in sel],
+            "-o",
+            color=colour,
+            label=f"$F_c$ {tag}" if tag else "efgcut $F_c$ (peak)",
+        )
+        ax.plot(
+            th,
+            [r["peak_thrust_force"] for r in sel],
+            "--s",
+            color=colour,
+            ms=4,
+            label=f"$F_t$ {tag}" if tag else "efgcut $F_t$ (peak)",
+        )
+
+    return _per_rake(rows, ref, others, draw, "peak force (N/mm)", f"Stars: {SOURCE}")
 
 
 def forces_figure(rows, ref, others=None) -> bytes:
@@ -232,32 +236,20 @@ def steady_plot(rows, ref, others=None) -> Figure:
     the first chip's peak Fc and Ft (fainter) and the paper's stated cutting forces as stars; one
     colour per combination of the other swept settings (others; inferred from rows when None). A
     case that cut a single chip has no mean: a gap in its line."""
-    rows = _with_defaults(rows)
-    if others is None:
-        others = [k for k in swept_axes(rows) if k not in ("rake_deg", "fibre_angle_deg")]
-    rakes = sorted({_rake(r) for r in rows})
-    fig, axes = plt.subplots(1, len(rakes), figsize=(4.2 * len(rakes), 3.6), squeeze=False, sharey=True)
-    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
-    for ax, rake in zip(axes[0], rakes):
-        groups = _groups([r for r in rows if _rake(r) == rake], others)
-        for i, (values, sel) in enumerate(groups):
-            sel = sorted(sel, key=_theta)
-            th = [_theta(r) for r in sel]
-            tag = ", ".join(_label(k, v) for k, v in zip(others, values))
-            tag = f" {tag}" if tag else ""
-            colour = colours[i % len(colours)]
-            for key, fmt, name, extra in (
-                ("mean_cutting_force", "-o", "mean $F_c$", {}),
-                ("mean_thrust_force", "--s", "mean $F_t$", {"ms": 4}),
-                ("peak_cutting_force", ":o", "first-chip peak $F_c$", {"alpha": 0.45, "mfc": "none"}),
-                ("peak_thrust_force", ":s", "first-chip peak $F_t$", {"alpha": 0.45, "mfc": "none", "ms": 4}),
-            ):
-                ax.plot(th, [_number(r, key) for r in sel], fmt, color=colour, label=f"{name}{tag}", **extra)
-        _rake_panel(ax, ref, rake)
-    axes[0][0].set_ylabel("force (N/mm)")
-    axes[0][-1].legend(fontsize=7)
-    fig.suptitle(f"Mean over the cut after the first chip. Stars: {SOURCE}", fontsize=7)
-    return fig
+
+    def draw(ax, th, sel, tag, colour):
+        tag = f" {tag}" if tag else ""
+        for key, fmt, name, extra in (
+            ("mean_cutting_force", "-o", "mean $F_c$", {}),
+            ("mean_thrust_force", "--s", "mean $F_t$", {"ms": 4}),
+            ("peak_cutting_force", ":o", "first-chip peak $F_c$", {"alpha": 0.45, "mfc": "none"}),
+            ("peak_thrust_force", ":s", "first-chip peak $F_t$", {"alpha": 0.45, "mfc": "none", "ms": 4}),
+        ):
+            ax.plot(th, [_number(r, key) for r in sel], fmt, color=colour, label=f"{name}{tag}", **extra)
+
+    return _per_rake(
+        rows, ref, others, draw, "force (N/mm)", f"Mean over the cut after the first chip. Stars: {SOURCE}"
+    )
 
 
 def steady_figure(rows, ref, others=None) -> bytes:
