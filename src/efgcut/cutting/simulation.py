@@ -136,7 +136,7 @@ class _Increment:
     loops: int
     chip: bool
     stiffness_damage: DamageState  # the damage `stiffness` is that of (before a completing check)
-    base_tangent: np.ndarray  # the contact tangent's symmetric part at the converged state
+    response: ContactResponse  # the contact state it converged with
 
 
 @with_serial_openblas
@@ -363,7 +363,7 @@ def _catch_up(model: CuttingModel, inc: _Increment, damage: DamageState) -> tupl
     if not change.g.size:
         return eq, K
     K = model.pattern.matrix(K.data + change.data)
-    return eq.damaged(K, change, inc.base_tangent), K
+    return eq.damaged(K, change, inc.response.base_tangent(model.contact_law)), K
 
 
 def _free_advance(model: CuttingModel, state: State, most: float) -> float:
@@ -463,6 +463,4 @@ def _increment(
     # the damage the one that completed it.
     if chip:
         state = replace(state, damage=new)
-    return _Increment(
-        state, eq, K, iterations, sol.relative_residual, loops, chip, damage, resp.base_tangent(model.contact_law)
-    )
+    return _Increment(state, eq, K, iterations, sol.relative_residual, loops, chip, damage, resp)
