@@ -10,11 +10,9 @@ The Python interface (see `efgcut.api`)::
 The command line (`efgcut run`, `sweep`, `report`, `verify`, `bench`) is `efgcut.cli`.
 """
 
-# Before the imports below: modules they load read the version from here.
-__version__ = "0.1.0"
-
-from .api import CuttingCase, CuttingResult, SavedRun, load_run, load_sweep, make_case, simulate  # noqa: E402
-from .errors import EfgcutError, SettingError  # noqa: E402
+from ._version import __version__
+from .api import CuttingCase, CuttingResult, SavedRun, load_run, load_sweep, make_case, simulate
+from .errors import EfgcutError, SettingError
 
 __all__ = [
     "CuttingCase",

@@ -21,7 +21,7 @@ from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
-from . import __version__
+from ._version import __version__
 from .cutting.config import OPTION_NAMES, CuttingCase, allowed_range
 from .errors import EfgcutError, FolderError, Interrupted
 from .io.atomic import write_json_atomic

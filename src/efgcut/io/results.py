@@ -9,7 +9,7 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-from .. import __version__
+from .._version import __version__
 from ..cutting.failure import subsurface_damage
 from .atomic import write_csv_atomic, write_json_atomic
 from .plots import damage_figure, forces_figure

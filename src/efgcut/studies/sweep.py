@@ -26,7 +26,7 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from contextlib import contextmanager
 from pathlib import Path
 
-from .. import __version__
+from .._version import __version__
 from ..errors import EfgcutError, FolderError
 from ..io.atomic import remove_stale_temporaries, write_csv_atomic, write_json_atomic
 from .grid import Sweep, case_id
