@@ -19,6 +19,7 @@ from ..errors import SettingError, SingularMomentMatrixError
 from ..integration import (
     INTEGRATION_RULES,
     BoundaryQuadrature,
+    SubcellMesh,
     boundary_quadrature,
     edge_points,
     gauss_points,
@@ -149,6 +150,76 @@ def cell_consistent_gradient(
     return (grad + spread @ (smoothed - mean @ grad)).tocsr()
 
 
+@dataclass(frozen=True)
+class _Evaluator:
+    """Shape functions of one cloud at any points, with the time spent in the neighbour search and
+    in the MLS solve added to `timings`."""
+
+    nodes: np.ndarray
+    radii: np.ndarray
+    weight: str
+    support: str
+    min_rcond: float
+    d_max: float
+    timings: dict
+
+    def __call__(self, points: np.ndarray, derivatives: bool) -> ShapeFunctions:
+        t = time.perf_counter()
+        found = find_neighbours(points, self.nodes, self.radii, self.support)
+        t1 = time.perf_counter()
+        self.timings["neighbours"] = self.timings.get("neighbours", 0.0) + t1 - t
+        try:
+            return shape_functions(
+                points, self.nodes, self.radii, self.weight, self.support, derivatives, self.min_rcond, found
+            )
+        except SingularMomentMatrixError as err:
+            raise err.with_d_max(self.d_max) from None
+        finally:
+            self.timings["shape_functions"] = self.timings.get("shape_functions", 0.0) + time.perf_counter() - t1
+
+
+def _smoothed_gradients(evaluate: _Evaluator, mesh: SubcellMesh, edge_gauss: int):
+    """Boundary integrals (1/A) * int Phi n over every cell or sub-cell of `mesh`, and Phi at the
+    boundary points, which are a subset of the same edge points."""
+    ep = edge_points(mesh, np.arange(len(mesh.edges)), edge_gauss)
+    phi_edges = evaluate(ep.points, False).sparse()
+    t = time.perf_counter()
+    sx, sy = smoothing_operators(mesh, ep, edge_gauss)
+    rows = (mesh.boundary_edges[:, None] * edge_gauss + np.arange(edge_gauss)).ravel()
+    out = (sx @ phi_edges).tocsr(), (sy @ phi_edges).tocsr(), phi_edges[rows]
+    evaluate.timings["smoothing"] = time.perf_counter() - t
+    return out
+
+
+def _point_operators(
+    evaluate: _Evaluator,
+    cells: Cells,
+    mesh: SubcellMesh,
+    bq: BoundaryQuadrature,
+    integration: str,
+    order: int,
+    edge_gauss: int,
+):
+    """Integration points, weights, and phi / gradients there (and phi on the boundary rule) of
+    one integration rule."""
+    if integration == "smoothed":
+        grad_x, grad_y, phi_boundary = _smoothed_gradients(evaluate, mesh, edge_gauss)
+        points, weights = mesh.centroids, mesh.areas
+        phi = evaluate(points, False).sparse()
+        return points, weights, phi, grad_x, grad_y, phi_boundary
+    gp = gauss_points(cells, order)
+    sf = evaluate(gp.points, True)
+    points, weights = gp.points, gp.weights
+    phi, grad_x, grad_y = sf.sparse("phi"), sf.sparse("dphi_dx"), sf.sparse("dphi_dy")
+    if integration == "consistent":
+        mean_x, mean_y, phi_boundary = _smoothed_gradients(evaluate, mesh, edge_gauss)
+        grad_x = cell_consistent_gradient(grad_x, mean_x, gp.cell, weights, len(mesh.quads))
+        grad_y = cell_consistent_gradient(grad_y, mean_y, gp.cell, weights, len(mesh.quads))
+    else:
+        phi_boundary = evaluate(bq.points, False).sparse()
+    return points, weights, phi, grad_x, grad_y, phi_boundary
+
+
 def build_region(
     nodes: np.ndarray,
     cells: Cells,
@@ -188,46 +259,10 @@ def build_region(
     mesh = subdivide(cells, order if integration == "smoothed" else 1)
     bq = boundary_quadrature(mesh, edge_gauss)
     timings["cells"] = time.perf_counter() - t0
-
-    def evaluate(points, derivatives):
-        t = time.perf_counter()
-        found = find_neighbours(points, nodes, radii, support)
-        t1 = time.perf_counter()
-        timings["neighbours"] = timings.get("neighbours", 0.0) + t1 - t
-        try:
-            return shape_functions(points, nodes, radii, weight, support, derivatives, min_rcond, found)
-        except SingularMomentMatrixError as err:
-            raise err.with_d_max(d_max) from None
-        finally:
-            timings["shape_functions"] = timings.get("shape_functions", 0.0) + time.perf_counter() - t1
-
-    def smoothed_gradients():
-        """Boundary integrals (1/A) * int Phi n over every cell or sub-cell of `mesh`, and Phi at
-        the boundary points, which are a subset of the same edge points."""
-        ep = edge_points(mesh, np.arange(len(mesh.edges)), edge_gauss)
-        phi_edges = evaluate(ep.points, False).sparse()
-        t = time.perf_counter()
-        sx, sy = smoothing_operators(mesh, ep, edge_gauss)
-        rows = (mesh.boundary_edges[:, None] * edge_gauss + np.arange(edge_gauss)).ravel()
-        out = (sx @ phi_edges).tocsr(), (sy @ phi_edges).tocsr(), phi_edges[rows]
-        timings["smoothing"] = time.perf_counter() - t
-        return out
-
-    if integration == "smoothed":
-        grad_x, grad_y, phi_boundary = smoothed_gradients()
-        points, weights = mesh.centroids, mesh.areas
-        phi = evaluate(points, False).sparse()
-    else:
-        gp = gauss_points(cells, order)
-        sf = evaluate(gp.points, True)
-        points, weights = gp.points, gp.weights
-        phi, grad_x, grad_y = sf.sparse("phi"), sf.sparse("dphi_dx"), sf.sparse("dphi_dy")
-        if integration == "consistent":
-            mean_x, mean_y, phi_boundary = smoothed_gradients()
-            grad_x = cell_consistent_gradient(grad_x, mean_x, gp.cell, weights, len(mesh.quads))
-            grad_y = cell_consistent_gradient(grad_y, mean_y, gp.cell, weights, len(mesh.quads))
-        else:
-            phi_boundary = evaluate(bq.points, False).sparse()
+    evaluate = _Evaluator(nodes, radii, weight, support, min_rcond, d_max, timings)
+    points, weights, phi, grad_x, grad_y, phi_boundary = _point_operators(
+        evaluate, cells, mesh, bq, integration, order, edge_gauss
+    )
     t = time.perf_counter()
     B = strain_operator(grad_x, grad_y)
     B_test = B
