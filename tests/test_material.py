@@ -40,3 +40,20 @@ def test_invalid_constants_are_named():
         OrthotropicMaterial(E1=1.0, E2=-1.0, nu12=0.3, G12=1.0)
     with pytest.raises(SettingError, match="nu"):
         isotropic(1.0, 0.6)
+
+
+def test_the_papers_material_is_one_entry_that_the_defaults_read():
+    from efgcut.cutting.config import CuttingCase
+    from efgcut.material import MATERIALS, UD_GFRP_STRENGTHS, MaterialData
+
+    paper = MATERIALS["ud-gfrp"]
+    assert isinstance(paper, MaterialData) and "Kahwash" in paper.source and "Table 1" in paper.source
+    assert UD_GFRP == paper.elastic() and UD_GFRP_STRENGTHS == paper.strengths()
+    case = CuttingCase()
+    for name in ("E1", "E2", "nu12", "G12", "XT", "XC", "YT", "YC", "S12", "strength_theta_deg"):
+        assert getattr(case, name) == getattr(paper, name), name
+    for name in ("normal_strength", "shear_strength", "degradation_transverse"):
+        assert getattr(case, name) == getattr(paper, name), name
+    # the paper's Table 1 ends in the lamina strengths: F_n(0) = YT, F_s(0) = S12, F_n(90) = XT
+    assert paper.normal_strength[0] == paper.YT and paper.shear_strength[0] == paper.S12
+    assert paper.normal_strength[-1] == paper.XT

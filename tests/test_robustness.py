@@ -19,7 +19,7 @@ from typing import get_origin
 import pytest
 
 from efgcut import cli as efgcut_cli
-from efgcut.cutting.config import CuttingCase, allowed_range, estimate, make_case
+from efgcut.cutting.config import CuttingCase, allowed_range, check_resources, derived_table, estimate, make_case
 from efgcut.errors import (
     EfgcutError,
     FolderError,
@@ -185,9 +185,10 @@ def test_a_fine_zone_shorter_than_the_finest_cell_is_blamed_on_itself(name, dept
     "settings, culprit",
     [
         ({"nodes": 5_000_000}, "nodes"),
-        ({"depth_mm": 1e-6}, "depth_mm"),
-        ({"depth_mm": 1e-3}, "depth_mm"),
-        ({"depth_mm": 1e-308}, "depth_mm"),
+        # the seed model: the default one refuses a failure length beyond the depth first (below)
+        ({"depth_mm": 1e-6, "failure_model": "seed"}, "depth_mm"),
+        ({"depth_mm": 1e-3, "failure_model": "seed"}, "depth_mm"),
+        ({"depth_mm": 1e-308, "failure_model": "seed"}, "depth_mm"),
         ({"nodes": 400_000, "quadrature_order": 10}, "nodes"),
         ({"nodes": 300_000, "d_max": 5.0}, "nodes"),
         ({"nodes": 20_000, "max_memory_mb": 200}, "nodes"),
@@ -195,23 +196,79 @@ def test_a_fine_zone_shorter_than_the_finest_cell_is_blamed_on_itself(name, dept
 )
 def test_cases_that_cannot_fit_are_refused_at_once_with_the_estimate_and_the_limit(settings, culprit):
     t0 = time.perf_counter()
+    case = make_case(**settings)  # a case is valid whatever the machine: the check is explicit
     with pytest.raises(ResourceError) as info:
-        make_case(**settings)
+        check_resources(case)
     assert time.perf_counter() - t0 < 2.0
     message = str(info.value)
     assert info.value.setting == culprit
     assert "max_memory_mb" in message or "at most" in message
 
 
+@pytest.mark.parametrize("depth", [1e-6, 1e-3, 1e-308])
+def test_a_depth_too_small_for_the_default_model_names_the_depth_in_the_fix(depth):
+    with pytest.raises(SettingError) as info:
+        make_case(depth_mm=depth)
+    assert info.value.setting == "failure_length_mm" and "a deeper cut" in str(info.value)
+
+
+def test_the_resource_check_comes_before_anything_is_built_in_a_run_and_a_sweep(capsys, tmp_path, monkeypatch):
+    import efgcut.cutting.geometry
+    import efgcut.cutting.model
+
+    for module in (efgcut.cutting.geometry, efgcut.cutting.model):
+        monkeypatch.setattr(module, "build_workpiece", lambda *a, **k: pytest.fail("built"))
+    out = tmp_path / "run"
+    code, _, err = cli(capsys, "run", "--nodes", "5000000", "--out", str(out), "--quiet")
+    assert code == 2 and "'nodes'" in err and "at most" in err and not out.exists()
+    with pytest.raises(ResourceError, match="max_memory_mb"):
+        build_sweep(None, {"nodes": "300,20000", "max_memory_mb": "200"}, None)
+
+
+def test_constructing_a_case_reads_no_host_file_and_builds_no_grid(monkeypatch):
+    import builtins
+
+    import efgcut.cutting.geometry
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("constructing a case touched the host or built a grid")
+
+    for owner, name in [
+        (builtins, "open"),
+        (os, "open"),
+        (os, "sysconf"),
+        (Path, "read_text"),
+        (Path, "open"),
+        (efgcut.cutting.geometry, "grid_lines"),
+        (efgcut.cutting.geometry, "node_count"),
+        (efgcut.cutting.geometry, "build_workpiece"),
+    ]:
+        monkeypatch.setattr(owner, name, refuse)
+    for settings in ({}, {"nodes": 5_000_000}, {"depth_mm": 1e-3, "failure_model": "seed"}, {"fibre_angle_deg": 0}):
+        case = make_case(**settings)
+        assert CuttingCase(**settings) == case
+        assert derived_table(case)
+
+
 def test_the_limits_are_settings_and_not_part_of_a_case():
     big = {"nodes": 40_000}
     needed = estimate(make_case(**big))["memory_mb"]
     with pytest.raises(ResourceError, match=f"limit is {0.5 * needed:,.0f} MB"):
-        make_case(**big, max_memory_mb=0.5 * needed)
-    assert make_case(**big, max_memory_mb=2 * needed).nodes == 40_000
+        check_resources(make_case(**big, max_memory_mb=0.5 * needed))
+    check_resources(make_case(**big, max_memory_mb=2 * needed))
     with pytest.raises(ResourceError, match="max_hours"):
-        make_case(**big, max_hours=1e-6)
+        check_resources(make_case(**big, max_hours=1e-6))
     assert case_id({**big, "max_memory_mb": 2 * needed}) == case_id(big)
+
+
+def test_derived_values_are_resolved_in_one_place_with_their_rule():
+    rows = {name: (value, why) for name, value, _, why in derived_table(make_case())}
+    assert rows["tangential_ratio"][0] == 0.1 and rows["min_increment"][0] == 0.0005 / 1024
+    assert rows["plane_spacing"] == (0.02, "depth_mm / 10")
+    seed = make_case(failure_model="seed", chips=3, min_increment_mm=1e-5)
+    assert seed.derived.tangential_ratio == seed.tangential_ratio == 1.0
+    assert seed.multi_chip and seed.chips_wanted == 3 and seed.min_increment == 1e-5
+    assert make_case(cut_length_mm=0.5).derived.chips_wanted == math.inf
 
 
 def test_the_memory_estimate_follows_a_measured_run(tmp_path):

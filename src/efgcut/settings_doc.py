@@ -5,9 +5,18 @@ drift from the code: `efgcut settings --write docs/settings.md` or `python -m ef
 from __future__ import annotations
 
 import sys
-from typing import Literal, get_origin
+from typing import get_origin
 
-from .cutting.config import LIMIT_SETTINGS, OPTION_NAMES, CuttingCase, allowed_range
+from .cutting.config import (
+    LIMIT_SETTINGS,
+    OPTION_NAMES,
+    CuttingCase,
+    allowed_range,
+    choices,
+    derived_table,
+    make_case,
+    unit,
+)
 
 HEADER = """# Settings
 
@@ -23,6 +32,16 @@ a test checks that this file is up to date.
 |---|---|---|---|---|---|
 """
 
+DERIVED_HEADER = """
+## Derived values
+
+What the settings resolve to, unset ones included (`CuttingCase.derived`, and
+`efgcut.cutting.config.derived_table(case)`): here for the default case, with the rule of each.
+
+| value | default case | unit | rule |
+|---|---|---|---|
+"""
+
 
 def _default(value) -> str:
     if value is None:
@@ -36,24 +55,30 @@ def rows() -> list[tuple[str, str, str, str, str, str]]:
     """(setting, option, unit, default, allowed, meaning) of every field, in declaration order."""
     out = []
     for name, field in CuttingCase.model_fields.items():
-        annotation = field.annotation
-        if get_origin(annotation) is Literal:
-            allowed = " or ".join(f"`{a}`" for a in annotation.__args__)
+        if choices(name):
+            allowed = " or ".join(f"`{a}`" for a in choices(name))
         else:
             allowed = allowed_range(name) or "any"
-            if get_origin(annotation) is tuple:
+            if get_origin(field.annotation) is tuple:
                 allowed = f"each {allowed}"
-        unit = (field.json_schema_extra or {}).get("unit", "")
         option = f"`--{OPTION_NAMES[name]}`" if name in OPTION_NAMES else ""
-        out.append((f"`{name}`", option, unit, _default(field.default), allowed, field.description or ""))
+        out.append((f"`{name}`", option, unit(name), _default(field.default), allowed, field.description or ""))
     return out
 
 
+def derived_rows(case: CuttingCase | None = None) -> list[tuple[str, str, str, str]]:
+    """(value, resolved value, unit, rule) of each derived value of a case (default: the default case)."""
+    case = case if case is not None else make_case()
+    return [(f"`{name}`", _default(value), u, why) for name, value, u, why in derived_table(case)]
+
+
+def _table(lines: list[tuple[str, ...]]) -> str:
+    return "".join("| " + " | ".join(cell.replace("|", "\\|") for cell in row) + " |\n" for row in lines)
+
+
 def markdown() -> str:
-    lines = [HEADER.format(limits=", ".join(f"`{k}`" for k in LIMIT_SETTINGS))]
-    for row in rows():
-        lines.append("| " + " | ".join(cell.replace("|", "\\|") for cell in row) + " |\n")
-    return "".join(lines)
+    head = HEADER.format(limits=", ".join(f"`{k}`" for k in LIMIT_SETTINGS))
+    return head + _table(rows()) + DERIVED_HEADER + _table(derived_rows())
 
 
 if __name__ == "__main__":

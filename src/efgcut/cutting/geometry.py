@@ -21,7 +21,7 @@ import numpy as np
 from ..discretisation.cells import Cells, merge_cells, structured_cells, unique_points
 from ..errors import SettingError
 from ..integration.quadrature import subdivide
-from .config import CuttingCase
+from .config.case import CuttingCase
 
 
 def graded_lines(
@@ -111,7 +111,7 @@ def build_workpiece(case: CuttingCase, h_fine: float | None = None) -> Workpiece
         best = None
         for _ in range(60):
             mid = np.sqrt(lo * hi)
-            n = _node_count(*_grid_lines(case, mid))
+            n = node_count(*grid_lines(case, mid))
             if best is None or abs(n - case.nodes) < abs(best[1] - case.nodes):
                 best = (mid, n)
             if abs(n - case.nodes) <= 0.01 * case.nodes or hi / lo < 1 + 1e-9:
@@ -121,8 +121,9 @@ def build_workpiece(case: CuttingCase, h_fine: float | None = None) -> Workpiece
     return _workpiece(case, h_fine)
 
 
-def _grid_lines(case: CuttingCase, h: float):
-    """Grid lines of the lower block (xs, ys_low), the chip layer's columns xi and its row count."""
+def grid_lines(case: CuttingCase, h: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+    """Grid lines of the lower block (xs, ys_low), the chip layer's columns xi and its row count
+    at finest spacing h: all that the node count needs, without building cells."""
     a, L, H, x0 = case.depth_mm, case.length_mm, case.height_mm, case.tool_start_mm
     yc = H - a
     n_layer = max(2, int(round(a / h)))
@@ -136,8 +137,9 @@ def _grid_lines(case: CuttingCase, h: float):
     return xs, ys_low, xi, n_layer
 
 
-def _node_count(xs, ys_low, xi, n_layer) -> int:
-    """Cell centres + boundary-edge midpoints + the six corners of the stepped outline."""
+def node_count(xs: np.ndarray, ys_low: np.ndarray, xi: np.ndarray, n_layer: int) -> int:
+    """Nodes of the cloud on these grid lines (`grid_lines`): cell centres + boundary-edge
+    midpoints + the six corners of the stepped outline."""
     nx, ny, nu = len(xs) - 1, len(ys_low) - 1, len(xi) - 1
     cells = nx * ny + nu * n_layer
     boundary = nx + 2 * ny + n_layer + (nx - nu) + n_layer + nu  # bottom, sides, right of layer, machined, step, top
@@ -147,7 +149,7 @@ def _node_count(xs, ys_low, xi, n_layer) -> int:
 def _workpiece(case: CuttingCase, h: float) -> Workpiece:
     L, x0 = case.length_mm, case.tool_start_mm
     yc = case.cutting_plane_y
-    xs, ys_low, xi, n_layer = _grid_lines(case, h)
+    xs, ys_low, xi, n_layer = grid_lines(case, h)
     hy = case.depth_mm / n_layer
     if np.diff(xs).min() < 0.2 * h or np.diff(ys_low).min() < 0.2 * hy:
         raise SettingError(

@@ -23,7 +23,7 @@ from ..material import Degradation, OrthotropicMaterial, RotatedMaterial, Streng
 from ..material.damage import Criterion
 from ..solver import FixedPattern
 from ..solver.threads import with_serial_openblas
-from .config import CuttingCase
+from .config import CuttingCase, check_resources
 from .failure import CuttingZone, FailureModel, SeedFailure, build_cutting_zone, build_progressive
 from .geometry import Workpiece, build_workpiece
 from .tool import RigidTool
@@ -63,6 +63,7 @@ class CuttingModel:
 
 @with_serial_openblas
 def build_model(case: CuttingCase) -> CuttingModel:
+    check_resources(case)  # refused before anything is built, with the estimate and the limit
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
     wp = build_workpiece(case)

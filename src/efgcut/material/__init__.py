@@ -1,4 +1,5 @@
-"""Materials: plane-stress orthotropic elasticity, rotation by fibre angle, strengths, failure."""
+"""Materials: plane-stress orthotropic elasticity, rotation by fibre angle, strengths, failure, and
+the named materials with their sources (`library`)."""
 
 from .failure import (
     LONGITUDINAL,
@@ -10,9 +11,8 @@ from .failure import (
     max_stress_modes,
     primary_index,
 )
+from .library import MATERIALS, UD_GFRP, UD_GFRP_STRENGTHS, MaterialData
 from .orthotropic import (
-    UD_GFRP,
-    UD_GFRP_STRENGTHS,
     OrthotropicMaterial,
     RotatedMaterial,
     Strengths,
@@ -32,6 +32,8 @@ __all__ = [
     "Degradation",
     "max_stress_modes",
     "primary_index",
+    "MATERIALS",
+    "MaterialData",
     "OrthotropicMaterial",
     "RotatedMaterial",
     "Strengths",

@@ -139,7 +139,3 @@ class Strengths:
     YC: float
     S12: float
 
-
-#: UD-GFRP as given by Kahwash, Shyha and Maheri (2017), Table 3 (after Bhatnagar et al., 1995): MPa.
-UD_GFRP = OrthotropicMaterial(E1=48_000.0, E2=12_000.0, nu12=0.19, G12=6_000.0, name="UD-GFRP")
-UD_GFRP_STRENGTHS = Strengths(XT=1200.0, XC=800.0, YT=59.0, YC=128.0, S12=25.0)

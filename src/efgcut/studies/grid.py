@@ -10,7 +10,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import get_origin
 
-from ..cutting.config import LIMIT_SETTINGS, OPTION_NAMES, CuttingCase, make_case
+from ..cutting.config import LIMIT_SETTINGS, OPTION_NAMES, CuttingCase, check_resources, make_case
 from ..errors import EfgcutError
 
 #: Most cases a sweep may have unless told otherwise (`--max-cases`): a factorial is counted before
@@ -184,6 +184,8 @@ def build_sweep(study: str | None, axes_text: dict[str, str], config: Path | Non
     axes = {key: _unique(values) for key, values in axes.items()}
     sweep = Sweep(base=base, axes=axes, max_cases=max_cases)
     sweep.check_size()
+    for settings in sweep.cases():  # an oversized case is refused before any case starts
+        check_resources(make_case(**settings))
     return sweep
 
 

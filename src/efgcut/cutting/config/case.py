@@ -1,0 +1,660 @@
+"""The settings of one cutting case and the checks that relate two of them: pure and cheap.
+
+Every setting has a default (the paper's case: UD-GFRP, rake 5, fibres at 45, depth 0.2 mm), a
+unit, an allowed range and, for a few, a command-line option, declared on the field itself
+(`Field(ge=, gt=, le=, lt=)`, unit and option in `json_schema_extra`). Pydantic enforces the
+ranges and `allow_inf_nan=False` rejects NaN and inf in every float, tuple items included, so a
+new field with a declared range is checked without more code. Constructing a case reads nothing
+of the host and builds nothing: whether it fits the machine is `check_resources`
+(`config.resources`), called once before a build. Settings left unset resolve in `derived`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Annotated, Literal
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+from ...errors import SettingError
+from ...material.library import MATERIALS
+
+_PAPER = MATERIALS["ud-gfrp"]
+
+# Item types of the tuple settings: the range of each item is declared with the type.
+Angle = Annotated[float, Field(ge=-180.0, le=180.0)]
+Strength = Annotated[float, Field(gt=0.0, le=1e5)]
+Fraction = Annotated[float, Field(gt=0.0, le=1.0)]
+
+
+def _unit(unit: str, option: str | None = None) -> dict:
+    """A field's unit and its command-line option (`efgcut run --rake 10`), if it has one."""
+    return {"unit": unit} if option is None else {"unit": unit, "option": option}
+
+
+class CuttingCase(BaseModel):
+    """All settings of one orthogonal-cutting simulation. Lengths mm, angles deg, stresses MPa."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+
+    # tool and cut
+    rake_deg: float = Field(
+        5.0, ge=-30.0, le=45.0, json_schema_extra=_unit("deg", "rake"), description="rake angle gamma of the tool"
+    )
+    clearance_deg: float = Field(
+        6.0, gt=0.0, lt=45.0, json_schema_extra=_unit("deg", "clearance"), description="clearance angle alpha of the tool"
+    )
+    edge_radius_mm: float = Field(
+        0.0,
+        ge=0.0,
+        le=1.0,
+        json_schema_extra=_unit("mm", "edge-radius"),
+        description="cutting-edge radius, 0 = sharp; at most the depth of cut",
+    )
+    depth_mm: float = Field(
+        0.2,
+        gt=0.0,
+        le=100.0,
+        json_schema_extra=_unit("mm", "depth"),
+        description="depth of cut a; below the workpiece height",
+    )
+    friction: float = Field(
+        0.5,
+        ge=0.0,
+        le=2.0,
+        json_schema_extra=_unit("-", "friction"),
+        description="Coulomb friction coefficient mu on the tool faces",
+    )
+    fibre_angle_deg: float = Field(
+        45.0,
+        ge=-180.0,
+        le=180.0,
+        json_schema_extra=_unit("deg", "fibre-angle"),
+        description="fibre orientation theta from +x, counter-clockwise; inside the strength table's angles",
+    )
+    # workpiece
+    length_mm: float = Field(10.0, gt=0.0, le=1000.0, json_schema_extra=_unit("mm"), description="workpiece length L")
+    height_mm: float = Field(5.0, gt=0.0, le=1000.0, json_schema_extra=_unit("mm"), description="workpiece height H")
+    tool_start_mm: float = Field(
+        4.0,
+        gt=0.0,
+        le=1000.0,
+        json_schema_extra=_unit("mm"),
+        description="x of the tool tip at the start; leaves room for the fine zone on both sides",
+    )
+    step_face: Literal["rake", "vertical"] = Field(
+        "rake",
+        json_schema_extra=_unit("-"),
+        description="the step left by the previous chip: along the rake face or vertical",
+    )
+    supports: Literal["clamped-bottom-rollers-sides", "clamped-bottom"] = Field(
+        "clamped-bottom-rollers-sides",
+        json_schema_extra=_unit("-"),
+        description="bottom clamped; optionally the lateral edges below the cutting plane restrained in x",
+    )
+    # material (the paper's UD-GFRP: efgcut.material.library)
+    E1: float = Field(
+        _PAPER.E1,
+        gt=0.0,
+        le=1e7,
+        json_schema_extra=_unit("MPa"),
+        description="Young's modulus along the fibres",
+    )
+    E2: float = Field(
+        _PAPER.E2,
+        gt=0.0,
+        le=1e7,
+        json_schema_extra=_unit("MPa"),
+        description="Young's modulus across the fibres",
+    )
+    nu12: float = Field(_PAPER.nu12, gt=-1.0, lt=1.0, json_schema_extra=_unit("-"), description="major Poisson's ratio")
+    G12: float = Field(_PAPER.G12, gt=0.0, le=1e7, json_schema_extra=_unit("MPa"), description="in-plane shear modulus")
+    XT: float = Field(
+        _PAPER.XT,
+        gt=0.0,
+        le=1e5,
+        json_schema_extra=_unit("MPa"),
+        description="tensile strength along the fibres",
+    )
+    XC: float = Field(
+        _PAPER.XC,
+        gt=0.0,
+        le=1e5,
+        json_schema_extra=_unit("MPa"),
+        description="compressive strength along the fibres",
+    )
+    YT: float = Field(
+        _PAPER.YT, gt=0.0, le=1e5, json_schema_extra=_unit("MPa"), description="tensile strength across the fibres"
+    )
+    YC: float = Field(
+        _PAPER.YC,
+        gt=0.0,
+        le=1e5,
+        json_schema_extra=_unit("MPa"),
+        description="compressive strength across the fibres",
+    )
+    S12: float = Field(_PAPER.S12, gt=0.0, le=1e5, json_schema_extra=_unit("MPa"), description="in-plane shear strength")
+    strength_theta_deg: tuple[Angle, ...] = Field(
+        _PAPER.strength_theta_deg,
+        min_length=1,
+        json_schema_extra=_unit("deg"),
+        description="fibre angles of the cutting-plane strength table, increasing",
+    )
+    normal_strength: tuple[Strength, ...] = Field(
+        _PAPER.normal_strength,
+        min_length=1,
+        json_schema_extra=_unit("MPa"),
+        description="cutting-plane normal strength F_n at those angles",
+    )
+    shear_strength: tuple[Strength, ...] = Field(
+        _PAPER.shear_strength,
+        min_length=1,
+        json_schema_extra=_unit("MPa"),
+        description="cutting-plane shear strength F_s at those angles",
+    )
+    degradation_longitudinal: tuple[Fraction, Fraction, Fraction] = Field(
+        _PAPER.degradation_longitudinal,
+        json_schema_extra=_unit("-"),
+        description="factors on (E1, E2, G12) of a point failed along the fibres",
+    )
+    degradation_transverse: tuple[Fraction, Fraction, Fraction] = Field(
+        _PAPER.degradation_transverse,
+        json_schema_extra=_unit("-"),
+        description="factors on (E1, E2, G12) of a point failed across the fibres",
+    )
+    degradation_shear: tuple[Fraction, Fraction, Fraction] = Field(
+        _PAPER.degradation_shear,
+        json_schema_extra=_unit("-"),
+        description="factors on (E1, E2, G12) of a point failed in shear",
+    )
+    # discretisation
+    nodes: int = Field(
+        9288,
+        ge=200,
+        le=10_000_000,
+        json_schema_extra=_unit("-", "nodes"),
+        description="target number of nodes (the paper used 9,288)",
+    )
+    d_max: float = Field(
+        1.5,
+        ge=0.5,
+        le=5.0,
+        json_schema_extra=_unit("-", "dmax"),
+        description="support size factor: support radius over the local node spacing",
+    )
+    weight: Literal["cubic", "quartic"] = Field(
+        "cubic", json_schema_extra=_unit("-", "weight"), description="MLS weight function"
+    )
+    support: Literal["rectangular", "circular"] = Field(
+        "rectangular",
+        json_schema_extra=_unit("-"),
+        description="support shape; rectangular follows the graded cells' aspect ratio",
+    )
+    integration: Literal["consistent", "gauss", "smoothed", "vci"] = Field(
+        "consistent", json_schema_extra=_unit("-"), description="integration rule of the stiffness"
+    )
+    quadrature_order: int = Field(
+        2,
+        ge=1,
+        le=10,
+        json_schema_extra=_unit("-"),
+        description="Gauss points (or sub-cells) per cell direction",
+    )
+    fine_ahead_mm: float = Field(
+        1.2,
+        gt=0.0,
+        le=1000.0,
+        json_schema_extra=_unit("mm"),
+        description="length of the finest zone ahead of the tool tip",
+    )
+    fine_behind_mm: float = Field(
+        0.4,
+        gt=0.0,
+        le=1000.0,
+        json_schema_extra=_unit("mm"),
+        description="length of the finest zone behind the tool tip",
+    )
+    fine_below_mm: float = Field(
+        0.3,
+        gt=0.0,
+        le=1000.0,
+        json_schema_extra=_unit("mm"),
+        description="depth of the finest zone below the cutting plane",
+    )
+    grading: float = Field(
+        1.18,
+        ge=1.01,
+        le=2.0,
+        json_schema_extra=_unit("-"),
+        description="growth ratio of the cell size away from the finest zone",
+    )
+    plane_spacing_mm: float | None = Field(
+        None,
+        gt=0.0,
+        json_schema_extra=_unit("mm"),
+        description="spacing of the primary criterion's points on the cutting plane, "
+        "at most the depth; unset = depth / 10",
+    )
+    failure_length_mm: float = Field(
+        0.05,
+        gt=0.0,
+        json_schema_extra=_unit("mm"),
+        description="nonlocal model: length over which the criteria average the effective stresses, at most the depth",
+    )
+    # failure model
+    failure_model: Literal["seed", "nonlocal", "progressive"] = Field(
+        "nonlocal",
+        json_schema_extra=_unit("-"),
+        description="seed: the paper's instant degradation at local stresses; nonlocal: the same scheme on "
+        "effective stresses averaged over failure_length_mm; progressive: crack-band damage (experimental)",
+    )
+    criterion: Literal["max-stress", "hashin", "larc03"] = Field(
+        "max-stress",
+        json_schema_extra=_unit("-"),
+        description="failure criterion in material axes at the integration points (the paper: max-stress); "
+        "larc03 takes G_Ic / G_IIc as G_mt / G_s",
+    )
+    G_ft: float = Field(
+        12.5,
+        gt=0.0,
+        le=1e4,
+        json_schema_extra=_unit("N/mm"),
+        description="fibre-tension fracture energy (progressive model)",
+    )
+    G_fc: float = Field(
+        12.5,
+        gt=0.0,
+        le=1e4,
+        json_schema_extra=_unit("N/mm"),
+        description="fibre-compression fracture energy (progressive model)",
+    )
+    G_mt: float = Field(
+        1.0,
+        gt=0.0,
+        le=1e4,
+        json_schema_extra=_unit("N/mm"),
+        description="matrix-tension fracture energy (progressive model)",
+    )
+    G_mc: float = Field(
+        1.0,
+        gt=0.0,
+        le=1e4,
+        json_schema_extra=_unit("N/mm"),
+        description="matrix-compression fracture energy (progressive model)",
+    )
+    G_s: float = Field(
+        1.0,
+        gt=0.0,
+        le=1e4,
+        json_schema_extra=_unit("N/mm"),
+        description="in-plane shear fracture energy (progressive model)",
+    )
+    crack_band_factor: float = Field(
+        1.0,
+        gt=0.0,
+        le=10.0,
+        json_schema_extra=_unit("-"),
+        description="crack-band length over the cell size (progressive model)",
+    )
+    damage_tolerance: float = Field(
+        0.05,
+        gt=0.0,
+        le=0.5,
+        json_schema_extra=_unit("-"),
+        description="damage growth at a point that triggers a stiffness update (progressive model)",
+    )
+    # contact and constraints
+    contact_penalty: float = Field(
+        10.0, gt=0.0, le=1e6, json_schema_extra=_unit("-"), description="contact penalty alpha_n / E1"
+    )
+    tangential_penalty_ratio: float | None = Field(
+        None,
+        gt=0.0,
+        le=1e3,
+        json_schema_extra=_unit("-"),
+        description="stick penalty alpha_t / alpha_n; unset = 1 for the seed model (as it was calibrated), "
+        "0.1 for the others",
+    )
+    bc_penalty: float = Field(
+        1e5, gt=0.0, le=1e12, json_schema_extra=_unit("-"), description="support penalty alpha_u * h / E1"
+    )
+    # solution
+    increment_mm: float = Field(
+        0.0005,
+        gt=0.0,
+        le=1.0,
+        json_schema_extra=_unit("mm"),
+        description="nominal tool-advance increment, below max_advance_mm",
+    )
+    max_advance_mm: float = Field(
+        0.6,
+        gt=0.0,
+        le=100.0,
+        json_schema_extra=_unit("mm"),
+        description="stop if a chip has not completed within this advance (from the start or the last chip)",
+    )
+    chips: int | None = Field(
+        None,
+        ge=1,
+        le=10_000,
+        json_schema_extra=_unit("-", "chips"),
+        description="chips to cut: after each the chip is removed and the tool cuts on; unset = 1, or as "
+        "many as fit in cut_length_mm when that is set",
+    )
+    cut_length_mm: float | None = Field(
+        None,
+        gt=0.0,
+        le=1000.0,
+        json_schema_extra=_unit("mm", "cut-length"),
+        description="stop once the tool has advanced this far; at most fine_ahead_mm - depth_mm, so that "
+        "every chip forms in the fine zone; unset = stop after `chips` chips",
+    )
+    max_newton_iterations: int = Field(
+        30,
+        ge=1,
+        le=1000,
+        json_schema_extra=_unit("-"),
+        description="Newton iterations per increment before a cutback",
+    )
+    newton_rtol: float = Field(
+        1e-7,
+        gt=0.0,
+        lt=1.0,
+        json_schema_extra=_unit("-"),
+        description="residual tolerance relative to the contact force",
+    )
+    max_cutbacks: int = Field(
+        8,
+        ge=0,
+        le=1000,
+        json_schema_extra=_unit("-"),
+        description="how many times an increment may be halved in a row",
+    )
+    min_increment_mm: float | None = Field(
+        None,
+        gt=0.0,
+        json_schema_extra=_unit("mm"),
+        description="smallest advance increment, at most increment_mm; unset = increment_mm / 1024",
+    )
+    growth_factor: float = Field(
+        1.5,
+        ge=1.0,
+        le=10.0,
+        json_schema_extra=_unit("-"),
+        description="increment growth after a converged increment",
+    )
+    max_failure_loops: int = Field(
+        200,
+        ge=1,
+        le=1_000_000,
+        json_schema_extra=_unit("-"),
+        description="re-equilibrations at one advance after stiffness changes",
+    )
+    linear_solver: Literal["auto", "pardiso", "cholmod", "superlu", "scipy"] = Field(
+        "auto",
+        json_schema_extra=_unit("-"),
+        description="sparse direct solver; auto picks the fastest installed",
+    )
+    damage_update_rank: int = Field(
+        300,
+        ge=0,
+        le=100_000,
+        json_schema_extra=_unit("-"),
+        description="damage terms (<= 3 per failed point) absorbed as a low-rank update of the last "
+        "factorisation before refactorising; 0 = refactorise after every failure check",
+    )
+    output_every: int = Field(
+        5,
+        ge=1,
+        le=1_000_000,
+        json_schema_extra=_unit("-"),
+        description="write a ParaView snapshot every this many increments",
+    )
+    # limits of the estimate made before anything is built (not part of a case's identity)
+    max_memory_mb: float | None = Field(
+        None,
+        gt=0.0,
+        json_schema_extra=_unit("MB"),
+        description="refuse a case whose estimated peak memory is above this; "
+        "unset = 80 % of the computer's physical memory",
+    )
+    max_hours: float = Field(
+        24.0,
+        gt=0.0,
+        le=1e4,
+        json_schema_extra=_unit("h"),
+        description="refuse a case whose estimated run time is above this",
+    )
+
+
+    @model_validator(mode="after")
+    def _check(self) -> CuttingCase:
+        for check in (_check_tool, _check_strength_table, _check_fine_zone, _check_solution, _check_failure):
+            check(self)
+        return self
+
+    @property
+    def derived(self) -> DerivedSettings:
+        """The values that follow from the settings, unset ones resolved, each with its reason."""
+        return DerivedSettings.of(self)
+
+    @property
+    def tangential_ratio(self) -> float:
+        return self.derived.tangential_ratio
+
+    @property
+    def chips_wanted(self) -> float:
+        return self.derived.chips_wanted
+
+    @property
+    def cut_limit_mm(self) -> float:
+        return self.derived.cut_limit_mm
+
+    @property
+    def multi_chip(self) -> bool:
+        return self.derived.multi_chip
+
+    @property
+    def min_increment(self) -> float:
+        return self.derived.min_increment
+
+    @property
+    def plane_spacing(self) -> float:
+        return self.derived.plane_spacing
+
+    @property
+    def cutting_plane_y(self) -> float:
+        return self.height_mm - self.depth_mm
+
+    def cutting_plane_strengths(self) -> tuple[float, float]:
+        """(F_n, F_s) at this fibre angle, linear in theta between the table's angles (the paper's Table 1)."""
+        t = self.fibre_angle_deg
+        return (
+            float(np.interp(t, self.strength_theta_deg, self.normal_strength)),
+            float(np.interp(t, self.strength_theta_deg, self.shear_strength)),
+        )
+
+
+@dataclass(frozen=True)
+class DerivedSettings:
+    """The values a case's settings resolve to: the one place where an unset setting gets its
+    value. `why` gives each value's rule in one line (shown by `efgcut settings`)."""
+
+    tangential_ratio: float
+    min_increment: float
+    plane_spacing: float
+    chips_wanted: float
+    cut_limit_mm: float
+    multi_chip: bool
+    cutting_plane_y: float
+    why: dict[str, str]
+
+    #: the unit of each value
+    UNITS = {
+        "tangential_ratio": "-",
+        "min_increment": "mm",
+        "plane_spacing": "mm",
+        "chips_wanted": "-",
+        "cut_limit_mm": "mm",
+        "multi_chip": "-",
+        "cutting_plane_y": "mm",
+    }
+
+    @classmethod
+    def of(cls, case: CuttingCase) -> DerivedSettings:
+        why, values = {}, {}
+        values["tangential_ratio"], why["tangential_ratio"] = _tangential_ratio(case)
+        if case.min_increment_mm is not None:
+            values["min_increment"], why["min_increment"] = case.min_increment_mm, "min_increment_mm"
+        else:
+            values["min_increment"], why["min_increment"] = case.increment_mm / 1024.0, "increment_mm / 1024"
+        if case.plane_spacing_mm is not None:
+            values["plane_spacing"], why["plane_spacing"] = case.plane_spacing_mm, "plane_spacing_mm"
+        else:
+            # a physical length, so that the primary criterion samples the tip's stress field at the
+            # same distances on every node cloud
+            values["plane_spacing"], why["plane_spacing"] = case.depth_mm / 10.0, "depth_mm / 10"
+        values["chips_wanted"], why["chips_wanted"] = _chips_wanted(case)
+        if case.cut_length_mm is not None:
+            values["cut_limit_mm"], why["cut_limit_mm"] = case.cut_length_mm, "cut_length_mm"
+        else:
+            values["cut_limit_mm"] = case.fine_ahead_mm - case.depth_mm
+            why["cut_limit_mm"] = "fine_ahead_mm - depth_mm: the chip ahead of the tool forms in the fine zone"
+        values["multi_chip"] = values["chips_wanted"] > 1
+        why["multi_chip"] = "more than one chip wanted: chips are removed and contact points follow them"
+        values["cutting_plane_y"], why["cutting_plane_y"] = case.cutting_plane_y, "height_mm - depth_mm"
+        return cls(**values, why=why)
+
+
+def _tangential_ratio(case: CuttingCase) -> tuple[float, str]:
+    """alpha_t / alpha_n. The regularised models cut on to where the chip starts to slide up the
+    rake face; with a stick as stiff as the normal penalty, contact points carrying almost no
+    normal force switch between stick and slip from one Newton iteration to the next there and no
+    cutback gets past it on fine clouds. A stick ten times softer lets them converge (its effect
+    on the forces: docs/benchmarks.md); the seed model keeps alpha_t = alpha_n, with which its
+    results were measured."""
+    if case.tangential_penalty_ratio is not None:
+        return case.tangential_penalty_ratio, "tangential_penalty_ratio"
+    if case.failure_model == "seed":
+        return 1.0, "unset: 1 for the seed model, as it was calibrated"
+    return 0.1, f"unset: 0.1 for the {case.failure_model} model, whose stick-slip converges with a softer stick"
+
+
+def _chips_wanted(case: CuttingCase) -> tuple[float, str]:
+    if case.chips is not None:
+        return float(case.chips), "chips"
+    if case.cut_length_mm is not None:
+        return np.inf, "unset: as many as fit in cut_length_mm"
+    return 1.0, "unset: one chip"
+
+
+# --- checks that relate two settings (the ranges of one are declared on its field) -----------
+
+
+def _bad(setting: str, problem: str, fix: str) -> None:
+    option = (CuttingCase.model_fields[setting].json_schema_extra or {}).get("option")
+    raise SettingError(setting, problem, fix, option=option)
+
+
+def _check_tool(c: CuttingCase) -> None:
+    if not c.depth_mm < c.height_mm:
+        _bad(
+            "depth_mm",
+            f"depth of cut {c.depth_mm:g} mm must be below the workpiece height {c.height_mm:g} mm",
+            "use a smaller depth or a taller workpiece (height_mm)",
+        )
+    if c.edge_radius_mm > c.depth_mm:
+        _bad(
+            "edge_radius_mm",
+            f"edge radius {c.edge_radius_mm:g} mm must be between 0 and the depth of cut {c.depth_mm:g} mm",
+            "use a smaller radius (0 = sharp)",
+        )
+
+
+def _check_strength_table(c: CuttingCase) -> None:
+    n = len(c.strength_theta_deg)
+    if len(c.normal_strength) != n or len(c.shear_strength) != n:
+        _bad(
+            "strength_theta_deg",
+            "strength_theta_deg, normal_strength and shear_strength need the same length",
+            "give one normal and one shear strength per angle",
+        )
+    if np.any(np.diff(c.strength_theta_deg) <= 0):
+        _bad("strength_theta_deg", "angles must be increasing", "sort the strength table by angle")
+    lo, hi = min(c.strength_theta_deg), max(c.strength_theta_deg)
+    if not lo <= c.fibre_angle_deg <= hi:
+        default = tuple(c.strength_theta_deg) == _PAPER.strength_theta_deg
+        _bad(
+            "fibre_angle_deg",
+            f"fibre angle {c.fibre_angle_deg:g} deg is outside the strength table's {lo:g} .. {hi:g} deg",
+            "use 0 .. 90 deg" if default else "extend strength_theta_deg / normal_strength / shear_strength to that angle",
+        )
+
+
+def _check_fine_zone(c: CuttingCase) -> None:
+    if not c.fine_behind_mm < c.tool_start_mm < c.length_mm - c.fine_ahead_mm:
+        _bad(
+            "tool_start_mm",
+            f"tool start {c.tool_start_mm:g} mm leaves no room for the fine zone "
+            f"({c.fine_behind_mm:g} mm behind, {c.fine_ahead_mm:g} mm ahead) inside the workpiece "
+            f"(length_mm {c.length_mm:g})",
+            "move the tool start, shrink the fine zone or lengthen the workpiece",
+        )
+    # the finest cell is at most the depth of cut (cutting/geometry.py): a fine zone shorter than
+    # a fifth of it would be one sliver cell, which the grid refuses (and would blame on nodes)
+    for name in ("fine_ahead_mm", "fine_behind_mm", "fine_below_mm"):
+        if getattr(c, name) < 0.2 * c.depth_mm * (1 - 1e-9):
+            _bad(
+                name,
+                f"{getattr(c, name):g} mm is shorter than a fifth of the depth of cut {c.depth_mm:g} mm "
+                "(the finest cell can be as large as the depth)",
+                f"use at least {0.2 * c.depth_mm:g} mm, or a smaller depth_mm",
+            )
+    if not c.fine_below_mm < c.cutting_plane_y:
+        _bad(
+            "fine_below_mm",
+            f"the fine zone {c.fine_below_mm:g} mm below the cutting plane reaches out of the "
+            f"workpiece ({c.cutting_plane_y:g} mm of material below the plane)",
+            "use a smaller fine_below_mm",
+        )
+    if c.plane_spacing_mm is not None and not c.plane_spacing_mm <= c.depth_mm:
+        _bad(
+            "plane_spacing_mm",
+            f"{c.plane_spacing_mm:g} mm must be <= the depth of cut {c.depth_mm:g} mm",
+            "use e.g. depth / 10, or leave it unset",
+        )
+
+
+def _check_solution(c: CuttingCase) -> None:
+    if not c.max_advance_mm > c.increment_mm:
+        _bad(
+            "increment_mm",
+            f"the increment {c.increment_mm:g} mm must be below max_advance_mm {c.max_advance_mm:g} mm",
+            "use e.g. 0.0005 and 0.6",
+        )
+    if c.cut_length_mm is not None and not c.cut_length_mm <= c.fine_ahead_mm - c.depth_mm + 1e-12:
+        _bad(
+            "cut_length_mm",
+            f"a cut of {c.cut_length_mm:g} mm leaves the fine zone (fine_ahead_mm {c.fine_ahead_mm:g} mm "
+            f"less one depth of cut {c.depth_mm:g} mm for the chip ahead of the tool)",
+            f"use at most {max(c.fine_ahead_mm - c.depth_mm, 0.0):g} mm, or raise fine_ahead_mm to "
+            f"{c.cut_length_mm + c.depth_mm:g}",
+        )
+    if c.min_increment_mm is not None and not c.min_increment_mm <= c.increment_mm:
+        _bad(
+            "min_increment_mm",
+            f"{c.min_increment_mm:g} mm must be <= increment_mm {c.increment_mm:g} mm",
+            "leave it unset (increment_mm / 1024)",
+        )
+
+
+def _check_failure(c: CuttingCase) -> None:
+    # a depth too small to mesh at all is also refused here for the default model; the message
+    # names the depth among its fixes (check_resources, which blames the depth alone, comes later)
+    if c.failure_model == "nonlocal" and not c.failure_length_mm <= c.depth_mm:
+        _bad(
+            "failure_length_mm",
+            f"{c.failure_length_mm:g} mm must be <= the depth of cut {c.depth_mm:g} mm",
+            "use a shorter failure_length_mm, a deeper cut, or failure_model = 'seed'",
+        )
