@@ -185,10 +185,10 @@ def test_a_fine_zone_shorter_than_the_finest_cell_is_blamed_on_itself(name, dept
     "settings, culprit",
     [
         ({"nodes": 5_000_000}, "nodes"),
-        # the seed model: the default one refuses a failure length beyond the depth first (below)
-        ({"depth_mm": 1e-6, "failure_model": "seed"}, "depth_mm"),
+        ({"depth_mm": 1e-6}, "depth_mm"),
+        # the seed model: the default one refuses its failure length beyond this depth first (below)
         ({"depth_mm": 1e-3, "failure_model": "seed"}, "depth_mm"),
-        ({"depth_mm": 1e-308, "failure_model": "seed"}, "depth_mm"),
+        ({"depth_mm": 1e-308}, "depth_mm"),
         ({"nodes": 400_000, "quadrature_order": 10}, "nodes"),
         ({"nodes": 300_000, "d_max": 5.0}, "nodes"),
         ({"nodes": 20_000, "max_memory_mb": 200}, "nodes"),
@@ -196,19 +196,18 @@ def test_a_fine_zone_shorter_than_the_finest_cell_is_blamed_on_itself(name, dept
 )
 def test_cases_that_cannot_fit_are_refused_at_once_with_the_estimate_and_the_limit(settings, culprit):
     t0 = time.perf_counter()
-    case = make_case(**settings)  # a case is valid whatever the machine: the check is explicit
     with pytest.raises(ResourceError) as info:
-        check_resources(case)
+        check_resources(make_case(**settings))
     assert time.perf_counter() - t0 < 2.0
     message = str(info.value)
     assert info.value.setting == culprit
     assert "max_memory_mb" in message or "at most" in message
 
 
-@pytest.mark.parametrize("depth", [1e-6, 1e-3, 1e-308])
-def test_a_depth_too_small_for_the_default_model_names_the_depth_in_the_fix(depth):
+def test_a_depth_too_small_for_the_default_model_names_the_depth_in_the_fix():
+    # 1e-3 mm meshes on some machine (check_resources decides) but not with a 0.05 mm failure length
     with pytest.raises(SettingError) as info:
-        make_case(depth_mm=depth)
+        make_case(depth_mm=1e-3)
     assert info.value.setting == "failure_length_mm" and "a deeper cut" in str(info.value)
 
 
@@ -245,6 +244,7 @@ def test_constructing_a_case_reads_no_host_file_and_builds_no_grid(monkeypatch):
     ]:
         monkeypatch.setattr(owner, name, refuse)
     for settings in ({}, {"nodes": 5_000_000}, {"depth_mm": 1e-3, "failure_model": "seed"}, {"fibre_angle_deg": 0}):
+        # valid cases, some of which check_resources refuses on any machine
         case = make_case(**settings)
         assert CuttingCase(**settings) == case
         assert derived_table(case)

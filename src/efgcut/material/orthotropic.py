@@ -138,4 +138,3 @@ class Strengths:
     YT: float
     YC: float
     S12: float
-

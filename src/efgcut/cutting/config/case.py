@@ -17,7 +17,7 @@ from typing import Annotated, Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from ...errors import SettingError
+from ...errors import ResourceError, SettingError
 from ...material.library import MATERIALS
 
 _PAPER = MATERIALS["ud-gfrp"]
@@ -43,7 +43,11 @@ class CuttingCase(BaseModel):
         5.0, ge=-30.0, le=45.0, json_schema_extra=_unit("deg", "rake"), description="rake angle gamma of the tool"
     )
     clearance_deg: float = Field(
-        6.0, gt=0.0, lt=45.0, json_schema_extra=_unit("deg", "clearance"), description="clearance angle alpha of the tool"
+        6.0,
+        gt=0.0,
+        lt=45.0,
+        json_schema_extra=_unit("deg", "clearance"),
+        description="clearance angle alpha of the tool",
     )
     edge_radius_mm: float = Field(
         0.0,
@@ -134,7 +138,9 @@ class CuttingCase(BaseModel):
         json_schema_extra=_unit("MPa"),
         description="compressive strength across the fibres",
     )
-    S12: float = Field(_PAPER.S12, gt=0.0, le=1e5, json_schema_extra=_unit("MPa"), description="in-plane shear strength")
+    S12: float = Field(
+        _PAPER.S12, gt=0.0, le=1e5, json_schema_extra=_unit("MPa"), description="in-plane shear strength"
+    )
     strength_theta_deg: tuple[Angle, ...] = Field(
         _PAPER.strength_theta_deg,
         min_length=1,
@@ -427,10 +433,16 @@ class CuttingCase(BaseModel):
         description="refuse a case whose estimated run time is above this",
     )
 
-
     @model_validator(mode="after")
     def _check(self) -> CuttingCase:
-        for check in (_check_tool, _check_strength_table, _check_fine_zone, _check_solution, _check_failure):
+        for check in (
+            _check_tool,
+            _check_strength_table,
+            _check_fine_zone,
+            _check_cloud_size,
+            _check_solution,
+            _check_failure,
+        ):
             check(self)
         return self
 
@@ -588,7 +600,9 @@ def _check_strength_table(c: CuttingCase) -> None:
         _bad(
             "fibre_angle_deg",
             f"fibre angle {c.fibre_angle_deg:g} deg is outside the strength table's {lo:g} .. {hi:g} deg",
-            "use 0 .. 90 deg" if default else "extend strength_theta_deg / normal_strength / shear_strength to that angle",
+            "use 0 .. 90 deg"
+            if default
+            else "extend strength_theta_deg / normal_strength / shear_strength to that angle",
         )
 
 
@@ -626,6 +640,31 @@ def _check_fine_zone(c: CuttingCase) -> None:
         )
 
 
+def fine_zone_cells(case: CuttingCase, h: float) -> float:
+    """Cells of the finest zone alone at spacing h (a lower bound of the node count), in floats so
+    that absurd sizes give inf rather than an overflow."""
+    across = (case.fine_behind_mm + case.fine_ahead_mm) / h
+    down = case.fine_below_mm / h + max(2.0, case.depth_mm / h)
+    return across * down
+
+
+def _check_cloud_size(c: CuttingCase) -> None:
+    # arithmetic on the settings, the same on every machine: a depth whose coarsest cloud (finest
+    # cell = the depth) exceeds the largest node count a case may ask for is blamed on the depth
+    # here, before the checks that compare other lengths with it
+    most = next(m.le for m in CuttingCase.model_fields["nodes"].metadata if getattr(m, "le", None) is not None)
+    fewest = fine_zone_cells(c, c.depth_mm)
+    if fewest > most:
+        size = f"about {fewest:,.0f}" if fewest < 1e12 else "more than 10^12"
+        raise ResourceError(
+            "depth_mm",
+            f"depth of cut {c.depth_mm:g} mm needs {size} nodes even on the coarsest cloud (whose finest "
+            f"cell is at most the depth), more than the {most:,} a case may have",
+            "use a larger depth_mm",
+            option="depth",
+        )
+
+
 def _check_solution(c: CuttingCase) -> None:
     if not c.max_advance_mm > c.increment_mm:
         _bad(
@@ -650,8 +689,8 @@ def _check_solution(c: CuttingCase) -> None:
 
 
 def _check_failure(c: CuttingCase) -> None:
-    # a depth too small to mesh at all is also refused here for the default model; the message
-    # names the depth among its fixes (check_resources, which blames the depth alone, comes later)
+    # a depth small enough to fail this but not _check_cloud_size is refused here for the default
+    # model (check_resources, which blames the depth alone, comes later): the fix names the depth
     if c.failure_model == "nonlocal" and not c.failure_length_mm <= c.depth_mm:
         _bad(
             "failure_length_mm",

@@ -17,7 +17,7 @@ from pathlib import Path
 
 from ...errors import ResourceError
 from .. import geometry
-from .case import CuttingCase
+from .case import CuttingCase, fine_zone_cells
 from .metadata import OPTION_NAMES
 
 BASE_MB, MB_PER_NODE, MB_PER_POINT = 100.0, 0.0152, 0.0033
@@ -53,14 +53,6 @@ def theta_cost_factor(theta_deg: float) -> float:
     return 20.0 if theta < 7.5 else 2.0 if theta < 22.5 else 1.0
 
 
-def _fine_cells_at(case: CuttingCase, h: float) -> float:
-    """Cells of the finest zone alone at spacing h (a lower bound of the node count), in floats so
-    that absurd sizes give inf rather than an overflow."""
-    across = (case.fine_behind_mm + case.fine_ahead_mm) / h
-    down = case.fine_below_mm / h + max(2.0, case.depth_mm / h)
-    return across * down
-
-
 def estimated_nodes(case: CuttingCase) -> tuple[float, float]:
     """(nodes the cloud will have, most nodes this depth allows). The cloud's finest spacing is
     searched between depth / 200 and depth (cutting/geometry.py), so the depth bounds the count
@@ -87,13 +79,13 @@ _GEOMETRY = (
 @functools.lru_cache(maxsize=256)
 def _node_bounds(settings: tuple) -> tuple[float, float]:
     case = CuttingCase.model_construct(**dict(settings))
-    fewest = _fine_cells_at(case, case.depth_mm)
+    fewest = fine_zone_cells(case, case.depth_mm)
     if fewest > _COUNT_EXACTLY_BELOW:
         return fewest, math.inf
     fewest = float(geometry.node_count(*geometry.grid_lines(case, case.depth_mm)))
     finest = case.depth_mm / 200.0
-    if _fine_cells_at(case, finest) > _COUNT_EXACTLY_BELOW:
-        most = _fine_cells_at(case, finest)
+    if fine_zone_cells(case, finest) > _COUNT_EXACTLY_BELOW:
+        most = fine_zone_cells(case, finest)
     else:
         most = float(geometry.node_count(*geometry.grid_lines(case, finest)))
     return fewest, most
