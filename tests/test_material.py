@@ -57,3 +57,22 @@ def test_the_papers_material_is_one_entry_that_the_defaults_read():
     # the paper's Table 1 ends in the lamina strengths: F_n(0) = YT, F_s(0) = S12, F_n(90) = XT
     assert paper.normal_strength[0] == paper.YT and paper.shear_strength[0] == paper.S12
     assert paper.normal_strength[-1] == paper.XT
+
+
+def test_the_model_document_quotes_the_library():
+    from pathlib import Path
+
+    from efgcut.material import MATERIALS
+
+    paper = MATERIALS["ud-gfrp"]
+    text = (Path(__file__).resolve().parents[1] / "docs" / "model.md").read_text()
+    rows = {
+        line.split("|")[1].strip(): line.split("|")[2:-1]
+        for line in text.splitlines()
+        if line.strip().startswith("| F_")
+    }
+    assert tuple(float(v) for v in rows["F_n (MPa)"]) == paper.normal_strength
+    assert tuple(float(v) for v in rows["F_s (MPa)"]) == paper.shear_strength
+    for name, value in (("X_T", paper.XT), ("X_C", paper.XC), ("Y_T", paper.YT), ("Y_C", paper.YC), ("S12", paper.S12)):
+        assert f"{name} = {value:g}" in text, name
+    assert f"E1 = {paper.E1 / 1000:g} GPa" in text and f"nu12 = {paper.nu12:g}" in text

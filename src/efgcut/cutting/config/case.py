@@ -1,10 +1,10 @@
 """The settings of one cutting case and the checks that relate two of them: pure and cheap.
 
 Every setting has a default (the paper's case: UD-GFRP, rake 5, fibres at 45, depth 0.2 mm), a
-unit, an allowed range and, for a few, a command-line option, declared on the field itself
-(`Field(ge=, gt=, le=, lt=)`, unit and option in `json_schema_extra`). Pydantic enforces the
-ranges and `allow_inf_nan=False` rejects NaN and inf in every float, tuple items included, so a
-new field with a declared range is checked without more code. Constructing a case reads nothing
+unit and an allowed range, declared on the field itself (`Field(ge=, gt=, le=, lt=)`, the unit in
+`json_schema_extra`); the few with a command-line option are in `OPTION_NAMES`. Pydantic enforces
+the ranges and `allow_inf_nan=False` rejects NaN and inf in every float, tuple items included, so
+a new field with a declared range is checked without more code. Constructing a case reads nothing
 of the host and builds nothing: whether it fits the machine is `check_resources`
 (`config.resources`), called once before a build. Settings left unset resolve in `derived`.
 """
@@ -28,9 +28,25 @@ Strength = Annotated[float, Field(gt=0.0, le=1e5)]
 Fraction = Annotated[float, Field(gt=0.0, le=1.0)]
 
 
-def _unit(unit: str, option: str | None = None) -> dict:
-    """A field's unit and its command-line option (`efgcut run --rake 10`), if it has one."""
-    return {"unit": unit} if option is None else {"unit": unit, "option": option}
+def _unit(unit: str) -> dict:
+    return {"unit": unit}
+
+
+#: Command-line option of the settings that have one (`efgcut run --rake 10`), in the order the
+#: command lists them; every other setting is given as `--set KEY=VALUE`. Messages name both.
+OPTION_NAMES = {
+    "rake_deg": "rake",
+    "fibre_angle_deg": "fibre-angle",
+    "depth_mm": "depth",
+    "clearance_deg": "clearance",
+    "edge_radius_mm": "edge-radius",
+    "friction": "friction",
+    "d_max": "dmax",
+    "weight": "weight",
+    "nodes": "nodes",
+    "chips": "chips",
+    "cut_length_mm": "cut-length",
+}
 
 
 class CuttingCase(BaseModel):
@@ -40,41 +56,41 @@ class CuttingCase(BaseModel):
 
     # tool and cut
     rake_deg: float = Field(
-        5.0, ge=-30.0, le=45.0, json_schema_extra=_unit("deg", "rake"), description="rake angle gamma of the tool"
+        5.0, ge=-30.0, le=45.0, json_schema_extra=_unit("deg"), description="rake angle gamma of the tool"
     )
     clearance_deg: float = Field(
         6.0,
         gt=0.0,
         lt=45.0,
-        json_schema_extra=_unit("deg", "clearance"),
+        json_schema_extra=_unit("deg"),
         description="clearance angle alpha of the tool",
     )
     edge_radius_mm: float = Field(
         0.0,
         ge=0.0,
         le=1.0,
-        json_schema_extra=_unit("mm", "edge-radius"),
+        json_schema_extra=_unit("mm"),
         description="cutting-edge radius, 0 = sharp; at most the depth of cut",
     )
     depth_mm: float = Field(
         0.2,
         gt=0.0,
         le=100.0,
-        json_schema_extra=_unit("mm", "depth"),
+        json_schema_extra=_unit("mm"),
         description="depth of cut a; below the workpiece height",
     )
     friction: float = Field(
         0.5,
         ge=0.0,
         le=2.0,
-        json_schema_extra=_unit("-", "friction"),
+        json_schema_extra=_unit("-"),
         description="Coulomb friction coefficient mu on the tool faces",
     )
     fibre_angle_deg: float = Field(
         45.0,
         ge=-180.0,
         le=180.0,
-        json_schema_extra=_unit("deg", "fibre-angle"),
+        json_schema_extra=_unit("deg"),
         description="fibre orientation theta from +x, counter-clockwise; inside the strength table's angles",
     )
     # workpiece
@@ -179,18 +195,18 @@ class CuttingCase(BaseModel):
         9288,
         ge=200,
         le=10_000_000,
-        json_schema_extra=_unit("-", "nodes"),
+        json_schema_extra=_unit("-"),
         description="target number of nodes (the paper used 9,288)",
     )
     d_max: float = Field(
         1.5,
         ge=0.5,
         le=5.0,
-        json_schema_extra=_unit("-", "dmax"),
+        json_schema_extra=_unit("-"),
         description="support size factor: support radius over the local node spacing",
     )
     weight: Literal["cubic", "quartic"] = Field(
-        "cubic", json_schema_extra=_unit("-", "weight"), description="MLS weight function"
+        "cubic", json_schema_extra=_unit("-"), description="MLS weight function"
     )
     support: Literal["rectangular", "circular"] = Field(
         "rectangular",
@@ -344,7 +360,7 @@ class CuttingCase(BaseModel):
         None,
         ge=1,
         le=10_000,
-        json_schema_extra=_unit("-", "chips"),
+        json_schema_extra=_unit("-"),
         description="chips to cut: after each the chip is removed and the tool cuts on; unset = 1, or as "
         "many as fit in cut_length_mm when that is set",
     )
@@ -352,7 +368,7 @@ class CuttingCase(BaseModel):
         None,
         gt=0.0,
         le=1000.0,
-        json_schema_extra=_unit("mm", "cut-length"),
+        json_schema_extra=_unit("mm"),
         description="stop once the tool has advanced this far; at most fine_ahead_mm - depth_mm, so that "
         "every chip forms in the fine zone; unset = stop after `chips` chips",
     )
@@ -565,8 +581,7 @@ def _chips_wanted(case: CuttingCase) -> tuple[float, str]:
 
 
 def _bad(setting: str, problem: str, fix: str) -> None:
-    option = (CuttingCase.model_fields[setting].json_schema_extra or {}).get("option")
-    raise SettingError(setting, problem, fix, option=option)
+    raise SettingError(setting, problem, fix, option=OPTION_NAMES.get(setting))
 
 
 def _check_tool(c: CuttingCase) -> None:
@@ -661,7 +676,7 @@ def _check_cloud_size(c: CuttingCase) -> None:
             f"depth of cut {c.depth_mm:g} mm needs {size} nodes even on the coarsest cloud (whose finest "
             f"cell is at most the depth), more than the {most:,} a case may have",
             "use a larger depth_mm",
-            option="depth",
+            option=OPTION_NAMES["depth_mm"],
         )
 
 

@@ -8,15 +8,10 @@ from typing import Literal, get_origin
 from pydantic import ValidationError
 
 from ...errors import EfgcutError, SettingError
-from .case import CuttingCase, DerivedSettings
+from .case import OPTION_NAMES, CuttingCase, DerivedSettings
 
-#: Command-line option of the settings that have one (`efgcut run --rake 10`), declared on their
-#: fields; every other setting is given as `--set KEY=VALUE`. Messages name both.
-OPTION_NAMES = {
-    name: field.json_schema_extra["option"]
-    for name, field in CuttingCase.model_fields.items()
-    if "option" in (field.json_schema_extra or {})
-}
+__all__ = ["LIMIT_SETTINGS", "OPTION_NAMES", "allowed_range", "choices", "derived_table", "make_case", "unit"]
+
 #: Settings that bound the estimate but do not change the result: left out of a case's identity.
 LIMIT_SETTINGS = ("max_memory_mb", "max_hours")
 
