@@ -7,7 +7,6 @@ from scipy.spatial import cKDTree
 from efgcut.assembly import assemble_stiffness
 from efgcut.cutting.chips import (
     CONTACT_NODE_SHARE,
-    NEW_SURFACE,
     active_nodes,
     chip_points,
     node_share,
@@ -15,7 +14,7 @@ from efgcut.cutting.chips import (
 )
 from efgcut.cutting.config import make_case
 from efgcut.cutting.failure import stiffness_change
-from efgcut.cutting.model import build_model
+from efgcut.cutting.model import ContactPointKind, build_model
 from efgcut.cutting.simulation import simulate, steady_forces
 from efgcut.errors import SettingError
 from efgcut.solver import factorize
@@ -70,7 +69,7 @@ def test_a_removed_chip_carries_no_load_and_no_contact(first_chip):
     only_chip = assemble_stiffness(new.region, np.where(chip[:, None, None], D, 0.0))
     assert abs(only_chip).max() == 0.0
     # no contact point lies in the chip; new ones sit on the surfaces it leaves
-    fresh = new.slave_kind == NEW_SURFACE
+    fresh = new.slave_kind == ContactPointKind.NEW_SURFACE
     assert fresh.sum() > 10
     owner = cKDTree(model.region.points).query(new.slave_points[~fresh])[1]
     assert not chip[owner].any()

@@ -9,7 +9,7 @@ from efgcut.contact import OPEN, tangent_blocks
 from efgcut.cutting import simulation as sim
 from efgcut.cutting.config import make_case
 from efgcut.cutting.equilibrium import Counters, Equilibrium, LowRankTangent, NewtonFailure
-from efgcut.cutting.failure import DamageState, stiffness_change
+from efgcut.cutting.failure import InstantState, stiffness_change
 from efgcut.cutting.model import build_model
 from efgcut.errors import ConvergenceError
 from efgcut.material import LONGITUDINAL, SHEAR, TRANSVERSE
@@ -73,7 +73,7 @@ def _degraded(m, points, old_modes, new_modes, K=None):
     """The stiffness K (intact by default) after the points' failure modes change."""
     K = m.stiffness_intact if K is None else K
     f = m.failure
-    table = f.point_stiffness(DamageState(np.arange(16), np.zeros(0, bool), True))
+    table = f.point_stiffness(InstantState(np.arange(16), np.zeros(0, bool), True))
     change = stiffness_change(m.region, m.pattern, points, table[old_modes], table[new_modes])
     return m.pattern.matrix(K.data + change.data)
 
@@ -213,9 +213,9 @@ def test_bad_input_is_refused_with_a_named_setting(tmp_path, args, words):
 
 
 def test_region_is_reused_for_the_same_cloud_only():
-    from efgcut.cutting import model as model_module
+    from efgcut.cutting.model import clear_region_cache
 
-    model_module._REGIONS.clear()
+    clear_region_cache()
     a = build_model(make_case(nodes=1200, fibre_angle_deg=30.0))
     b = build_model(make_case(nodes=1200, fibre_angle_deg=60.0, friction=0.3))  # same cloud
     c = build_model(make_case(nodes=1200, fibre_angle_deg=30.0, rake_deg=10.0))  # another cloud
@@ -224,7 +224,7 @@ def test_region_is_reused_for_the_same_cloud_only():
     assert c.region is not a.region and d.region is not a.region
     assert "region_reused" not in c.timings
     # a reused region gives the forces of a freshly built one
-    model_module._REGIONS.clear()
+    clear_region_cache()
     fresh = sim.simulate(build_model(make_case(nodes=1200, fibre_angle_deg=60.0, friction=0.3)))
     # (to round-off: PARDISO is not bitwise reproducible between runs)
     assert sim.simulate(b).cutting_force == pytest.approx(fresh.cutting_force, rel=1e-9)

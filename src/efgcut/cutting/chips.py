@@ -6,9 +6,9 @@ test counts) connected to the tool tip and to the free surface, and whatever par
 they cut off from the rest of it (the part that reaches the far end of the fine zone), and the
 layer material the tool has passed through (whose undeformed place it occupies). Under the
 paper's instant degradation the failure that completes a chip is a wide zone rather than a line
-(at 4,000 nodes the broken zone reaches 0.45, 0.57 and 0.70 mm ahead of the tip at theta 15, 45
-and 90 when the first chip completes), so the chip is that zone: material that has lost its
-stiffness along the fibres or in shear and no longer holds the layer together.
+(how far ahead of the tip it reaches: docs/benchmarks.md, "Cutting core"), so the chip is that
+zone: material that has lost its stiffness along the fibres or in shear and no longer holds the
+layer together.
 
 Removing the chip (`remove_chip`) is done on the fixed cloud rather than by deleting nodes:
 
@@ -33,10 +33,14 @@ with nodes on one side only, where the moment matrix of a d_max = 1.5 cloud goes
 is no coupling across the crack because there is nothing left across it, no spurious stiffness
 because the chip's points carry none, and no singular stiffness because every remaining degree
 of freedom is either supported by remaining points or pinned.
+
+`cut_chip` is what the stepper calls: the removal, and the remaining workpiece re-equilibrated at
+the same advance without the chip.
 """
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -47,11 +51,19 @@ from ..assembly import assemble_stiffness, vector_operator
 from ..errors import SingularMomentMatrixError
 from ..material import SEPARATION
 from ..shape.mls import shape_functions
-from .failure import DamageState
-from .model import CuttingModel
-
-#: slave_kind of the contact points on the surfaces a removed chip leaves (see model.SLAVE_KINDS)
-NEW_SURFACE = 3
+from ..solver import PatternSolver
+from .equilibrium import (
+    Counters,
+    Equilibrium,
+    Increment,
+    NewtonFailure,
+    State,
+    Tangent,
+    initial_tangent,
+    solve_increment,
+)
+from .failure import ChipMasks, DamageState
+from .model import ContactPointKind, CuttingModel
 
 
 @dataclass(frozen=True)
@@ -86,7 +98,7 @@ def chip_points(model: CuttingModel, damage: DamageState, advance: float) -> np.
     from the rest of the layer (none if nothing links the tip to the surface)."""
     zone, region, case = model.zone, model.region, model.case
     ip = region.points
-    removed = damage.removed if damage.removed is not None else np.zeros(region.n_points, bool)
+    removed = damage.chips.removed if damage.chips.removed is not None else np.zeros(region.n_points, bool)
     layer = zone.chip_zone & (ip[:, 1] > zone.y_cut) & ~removed
     near = zone.near_tip(ip, advance)
     separated = (damage.modes & SEPARATION) > 0
@@ -133,9 +145,10 @@ class Removal:
 #: holds almost nothing, and its stiffness (of the order of the square of that share) would make
 #: the matrix nearly singular.
 MIN_NODE_SHARE = 0.02
-#: Contact points lean only on nodes whose share is at least this (in an intact cloud every node
-#: has 0.22 or more): a node the chip cut almost off is soft, and a contact force on it moves it
-#: far enough in one Newton step to drive its contact point deep into the tool.
+#: Contact points lean only on nodes whose share is at least this (below the least share of a node
+#: in an intact cloud: docs/benchmarks.md, "Cutting core"): a node the chip cut almost off is
+#: soft, and a contact force on it moves it far enough in one Newton step to drive its contact
+#: point deep into the tool.
 CONTACT_NODE_SHARE = 0.2
 
 
@@ -163,7 +176,7 @@ def remove_chip(
     damage: the state that completed the chip (its stiffness is assembled anew; K gives only the
     pattern)."""
     region, zone = model.region, model.zone
-    before = damage.removed if damage.removed is not None else np.zeros(region.n_points, bool)
+    before = damage.chips.removed if damage.chips.removed is not None else np.zeros(region.n_points, bool)
     newly = chip & ~before
     points = np.flatnonzero(newly)
     area = float(region.weights[points].sum())
@@ -207,7 +220,7 @@ def remove_chip(
     old_rows, covered = _rows_on_nodes(region, model.slave_points[kept], strong)
     kept = kept[covered]
     slave_points = np.vstack([model.slave_points[kept], surface])
-    slave_kind = np.concatenate([model.slave_kind[kept], np.full(len(surface), NEW_SURFACE)])
+    slave_kind = np.concatenate([model.slave_kind[kept], np.full(len(surface), int(ContactPointKind.NEW_SURFACE))])
     slave_rows = vector_operator(sp.vstack([old_rows, new_rows]).tocsr())
     slave_owner = np.concatenate([owner[kept], surface_owner])
     below = model.slave_below if model.slave_below is not None else np.zeros(model.n_slaves, bool)
@@ -219,9 +232,9 @@ def remove_chip(
     for _ in range(2):
         near = near + zone.graph.adjacency @ near
     settled = model.failure.broken(damage) & (near > 0) & ~removed
-    if damage.settled is not None:
-        settled |= damage.settled & ~removed
-    new_damage = replace(damage, removed=removed, settled=settled)
+    if damage.chips.settled is not None:
+        settled |= damage.chips.settled & ~removed
+    new_damage = replace(damage, chips=ChipMasks(removed, settled))
     new_model = replace(
         model,
         region=new_region,
@@ -281,3 +294,48 @@ def _rows_on_nodes(region, points: np.ndarray, nodes: np.ndarray) -> tuple[sp.cs
             except SingularMomentMatrixError:
                 pass
         return (sp.vstack(parts).tocsr() if parts else sp.csr_matrix((0, region.n_nodes))), covered
+
+
+@dataclass(frozen=True)
+class ChipCut:
+    """A chip removed (`removal`, whose model the cut goes on with) and the remaining workpiece
+    re-equilibrated at the same advance (`increment`), or why it did not come to equilibrium
+    (`error`; then the cut ends with the state before the removal)."""
+
+    removal: Removal
+    increment: Increment | None
+    error: NewtonFailure | None = None
+
+
+def cut_chip(
+    model: CuttingModel,
+    state: State,
+    stiffness: sp.csr_matrix,
+    chip: np.ndarray,
+    tangent: Tangent | str,
+    patterns: PatternSolver | None,
+    counters: Counters,
+    force_scale: float,
+) -> ChipCut:
+    """Remove the chip (chip: (n_ip,) bool, from `chip_points`) that `state` completed, and
+    re-equilibrate what remains with a fresh tangent of the run's strategy. force_scale (N/mm):
+    the force the residual is measured against from here on (see Equilibrium)."""
+    t = time.perf_counter()
+    removal = remove_chip(model, state.u, state.damage, stiffness, chip, state.advance)
+    new = removal.model
+    kept = removal.kept_slaves
+    base = replace(
+        state,
+        u=removal.u,
+        damage=removal.damage,
+        tangential=np.concatenate([state.tangential[kept], np.zeros(new.n_slaves - len(kept))]),
+        # from the rows and field the contact points have now (pinned nodes take no part)
+        slave_positions=new.slave_points + (new.slave_rows @ removal.u).reshape(-1, 2),
+    )
+    counters.times["assembly"] += time.perf_counter() - t
+    strategy = initial_tangent(tangent, new, removal.stiffness, counters, patterns)[0]
+    eq = Equilibrium(new, removal.stiffness, strategy, counters, force_scale)
+    try:
+        return ChipCut(removal, solve_increment(new, base, eq, removal.stiffness, state.advance, counters))
+    except NewtonFailure as why:
+        return ChipCut(removal, None, why)

@@ -1,4 +1,6 @@
-"""Equilibrium at one tool advance for a fixed damage state: Newton-Raphson with a line search.
+"""Equilibrium at one tool advance: Newton-Raphson with a line search for a fixed damage state,
+and an increment (`solve_increment`): equilibrium, then failure checks and re-equilibration until
+the failure model reports no change or a complete chip.
 
 The residual is r(u) = K u - f_c(u): the (damaged) elastic stiffness against the penalty contact
 forces of the rigid tool. Its tangent K + N^T G(u) N changes only through contact. How the
@@ -11,29 +13,29 @@ tangent is solved is a strategy:
 - `DirectTangent` assembles and factorises the whole tangent at every iteration: plain full
   Newton, slow, kept to check the fast strategy.
 
-Both give the same iterates to round-off.
+Both give the same iterates to round-off; `Tangent` names them (`simulate(tangent=...)`).
 """
 
 from __future__ import annotations
 
 import copy
+import enum
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Protocol
 
 import numpy as np
 import scipy.sparse as sp
 
-from ..contact import OPEN, ContactResponse, contact_response, tangent_blocks
+from ..contact import OPEN, SLIP, STICK, ContactResponse, contact_response, tangent_blocks
 from ..solver import PatternSolver, factorize
 from ..solver.lowrank import LowRankSolver
-from .failure import StiffnessChange
+from .failure import DamageState, StiffnessChange, stiffness_change
 from .model import CuttingModel
 
 # A failure check's damage terms go into the low-rank update only while they are few: each one
-# costs an extra right-hand side (~0.002 s at 9,300 nodes) against ~0.09 s for a numeric
-# refactorisation, and every later solve carries it; at theta = 0 (one thread) 12, 24 and 48 run
-# equally fast.
+# costs an extra right-hand side, against a numeric refactorisation, and every later solve
+# carries it (the costs, and the limits that ran equally fast: docs/benchmarks.md, "Cutting core").
 DAMAGE_UPDATE_MAX_NEW = 24
 
 
@@ -63,6 +65,48 @@ class Counters:
         }
     )
 
+    def count_restored(self, patterns: PatternSolver | None) -> None:
+        """The counts corrected after the run, once: a factor used again after a cutback is
+        refactorised inside its solve, so it counts as a factorisation, and its time as
+        factorisation rather than solve."""
+        if patterns is None:
+            return
+        self.restored_factorizations = patterns.n_restored
+        self.factorizations += patterns.n_restored
+        self.times["factorization"] += patterns.restore_seconds
+        self.times["solve"] -= patterns.restore_seconds
+
+
+@dataclass(frozen=True)
+class State:
+    """A converged state (or the start): all that the next increment needs."""
+
+    advance: float
+    u: np.ndarray
+    damage: DamageState
+    tangential: np.ndarray  # (n_slaves,) friction force history
+    slave_positions: np.ndarray  # (n_slaves, 2) current positions
+    forces: tuple[float, float] = (0.0, 0.0)
+    n_active: int = 0
+    n_stick: int = 0
+    n_slip: int = 0
+
+    @property
+    def modes(self) -> np.ndarray:
+        """(n_ip,) failure-mode bit flags of the damage state."""
+        return self.damage.modes
+
+    @classmethod
+    def start(cls, model: CuttingModel) -> State:
+        """The undeformed workpiece before the tool touches it."""
+        return cls(
+            advance=0.0,
+            u=np.zeros(model.region.n_dof),
+            damage=model.failure.initial_state(),
+            tangential=np.zeros(model.n_slaves),
+            slave_positions=model.slave_points.copy(),
+        )
+
 
 @dataclass(frozen=True)
 class Residual:
@@ -85,12 +129,14 @@ class NewtonResult:
     relative_residual: float
 
 
-class Tangent(Protocol):
+class TangentStrategy(Protocol):
     """How the Newton correction du = -(K + N^T G N)^-1 r is computed for a stiffness K."""
 
     def correction(self, r: np.ndarray, response: ContactResponse) -> np.ndarray: ...
 
-    def damaged(self, stiffness: sp.csr_matrix, change: StiffnessChange, base_tangent: np.ndarray) -> Tangent: ...
+    def damaged(
+        self, stiffness: sp.csr_matrix, change: StiffnessChange, base_tangent: np.ndarray
+    ) -> TangentStrategy: ...
 
 
 class DirectTangent:
@@ -162,23 +208,35 @@ class LowRankTangent:
         return new
 
 
-TANGENTS = ("lowrank", "direct")
+class Tangent(enum.StrEnum):
+    """Which tangent strategy a run solves with (the strings are accepted too)."""
+
+    LOWRANK = "lowrank"  # LowRankTangent, the default
+    DIRECT = "direct"  # DirectTangent, to check it
+
+    @classmethod
+    def of(cls, kind: Tangent | str) -> Tangent:
+        try:
+            return cls(kind)
+        except ValueError:
+            raise ValueError(f"tangent must be one of {TANGENTS}, not {kind!r}") from None
+
+
+TANGENTS = tuple(t.value for t in Tangent)
 
 
 def initial_tangent(
-    kind: str,
+    kind: Tangent | str,
     model: CuttingModel,
     stiffness: sp.csr_matrix,
     counters: Counters,
     patterns: PatternSolver | None = None,
-) -> tuple[Tangent, PatternSolver | None]:
-    """The tangent strategy named `kind` (one of TANGENTS) for a stiffness with no contact yet:
-    the intact one, or one a chip's removal rebuilt on the same sparsity pattern (then pass the
-    run's `patterns`, so a low-rank tangent keeps the factorisation's analysis)."""
-    if kind == "direct":
+) -> tuple[TangentStrategy, PatternSolver | None]:
+    """The tangent strategy `kind` for a stiffness with no contact yet: the intact one, or one a
+    chip's removal rebuilt on the same sparsity pattern (then pass the run's `patterns`, so a
+    low-rank tangent keeps the factorisation's analysis)."""
+    if Tangent.of(kind) is Tangent.DIRECT:
         return DirectTangent(model, stiffness, counters), None
-    if kind != "lowrank":
-        raise ValueError(f"tangent must be one of {TANGENTS}, not {kind!r}")
     if patterns is None:
         patterns = PatternSolver(model.pattern, model.case.linear_solver, model.region.symmetric)
     return LowRankTangent(model, stiffness, counters, patterns), patterns
@@ -191,7 +249,7 @@ class Equilibrium:
         self,
         model: CuttingModel,
         stiffness: sp.csr_matrix,
-        tangent: Tangent,
+        tangent: TangentStrategy,
         counters: Counters,
         force_scale: float = 0.0,
     ):
@@ -248,9 +306,9 @@ class Equilibrium:
     def _line_search(self, u, du, norm, base, advance, max_halvings: int = 12) -> tuple[np.ndarray, Residual]:
         """Backtrack along du while the residual does not fall: stick/slip switches can make a
         full Newton step overshoot and cycle. Cheap: a residual costs one matvec and a contact
-        query. Down to 1/4096 of the step: with a heavily damaged chip in contact (rake 10,
-        theta 90) the residual still grew at 1/32 of the Newton step, Newton crept and the
-        stepper cut back 15 times (1,305 iterations); with 12 halvings it needs none (799)."""
+        query. Down to 1/4096 of the step: with a heavily damaged chip in contact the residual
+        can still grow at 1/32 of the Newton step, and Newton then creeps and the stepper cuts
+        back (measured: docs/benchmarks.md, "Cutting core")."""
         best = None
         s = 1.0
         for _ in range(max_halvings + 1):
@@ -263,3 +321,108 @@ class Equilibrium:
                 break
             s *= 0.5
         return best[1], best[2]
+
+
+@dataclass(frozen=True)
+class Increment:
+    """A converged increment: its state, and the equilibrium and stiffness the next one starts from."""
+
+    state: State
+    equilibrium: Equilibrium
+    stiffness: sp.csr_matrix
+    iterations: int
+    rel_residual: float
+    loops: int  # failure checks that changed the state and were re-equilibrated
+    chip: bool  # the failure model reports a complete chip
+    stiffness_damage: DamageState  # the damage `stiffness` is that of (before a completing check)
+    response: ContactResponse  # the contact state it converged with
+
+    def caught_up(self, model: CuttingModel) -> Increment:
+        """This increment with its equilibrium and stiffness brought up to its state's damage (the
+        check that completes a chip path is not re-equilibrated, so its changes are not in them
+        yet), and no chip: for a chip path that cuts nothing off."""
+        eq, K = _degraded(
+            model, self.equilibrium, self.stiffness, self.stiffness_damage, self.state.damage, self.response
+        )
+        return replace(self, equilibrium=eq, stiffness=K, chip=False, stiffness_damage=self.state.damage)
+
+
+def _degraded(
+    model: CuttingModel,
+    eq: Equilibrium,
+    K: sp.csr_matrix,
+    old: DamageState,
+    new: DamageState,
+    response: ContactResponse,
+    counters: Counters | None = None,
+) -> tuple[Equilibrium, sp.csr_matrix]:
+    """eq and K with the stiffness of the points whose damage differs between old and new updated
+    (the assembly time counted in counters, if given)."""
+    failure = model.failure
+    points = failure.changed_points(old, new)
+    if points.size == 0:
+        return eq, K
+    t = time.perf_counter()
+    change = stiffness_change(
+        model.region, model.pattern, points, failure.point_stiffness(old, points), failure.point_stiffness(new, points)
+    )
+    if counters is not None:
+        counters.times["assembly"] += time.perf_counter() - t
+    # a mode can change without changing the stiffness (separation at a point that has already
+    # lost its fibres): then there is nothing to update
+    if not change.g.size:
+        return eq, K
+    K = model.pattern.matrix(K.data + change.data)
+    return eq.damaged(K, change, response.base_tangent(model.contact_law)), K
+
+
+def _forces(resp: ContactResponse) -> tuple[float, float]:
+    """Cutting force (tool on workpiece along +x) and thrust force (along -y), N/mm."""
+    total = resp.force.sum(axis=0)
+    return float(total[0]), float(-total[1])
+
+
+def solve_increment(
+    model: CuttingModel, base: State, eq: Equilibrium, K: sp.csr_matrix, target: float, counters: Counters
+) -> Increment:
+    """Equilibrium at `target`, then failure checks and re-equilibration until nothing changes or
+    the chip is complete; raises NewtonFailure if a solve fails or failure keeps spreading."""
+    case, failure = model.case, model.failure
+    sol = eq.solve(base, base.u, target)
+    iterations = sol.iterations
+    damage = base.damage
+    loops = 0
+    while True:
+        t = time.perf_counter()
+        new = failure.evaluate(sol.u, target, damage)
+        chip = failure.chip_complete(new, target)
+        counters.times["failure"] += time.perf_counter() - t
+        if chip or not failure.changed(damage, new):
+            if not chip:
+                # nothing that needs re-equilibration changed, but the check's history (the
+                # largest failure index a point has seen, a failed cutting-plane point) is kept
+                damage = new
+            break
+        loops += 1
+        counters.failure_loops += 1
+        if loops > case.max_failure_loops:
+            raise NewtonFailure(f"failure kept spreading after {case.max_failure_loops} re-equilibrations")
+        eq, K = _degraded(model, eq, K, damage, new, sol.response, counters)
+        damage = new
+        sol = eq.solve(base, sol.u, target)
+        iterations += sol.iterations
+    resp = sol.response
+    state = State(
+        advance=target,
+        u=sol.u,
+        # a chip completed on this converged state: the forces reported are the ones that broke
+        # it off, the damage the one that completed it
+        damage=new if chip else damage,
+        tangential=np.where(resp.status != OPEN, resp.tangential, 0.0),
+        slave_positions=sol.x,
+        forces=_forces(resp),
+        n_active=int((resp.status != OPEN).sum()),
+        n_stick=int((resp.status == STICK).sum()),
+        n_slip=int((resp.status == SLIP).sum()),
+    )
+    return Increment(state, eq, K, iterations, sol.relative_residual, loops, chip, damage, resp)

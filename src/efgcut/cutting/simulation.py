@@ -1,29 +1,44 @@
 """The incremental solution of a cut: tool advance with cutbacks, equilibrium, failure checks.
 
-Each increment advances the tool and solves equilibrium (`efgcut.cutting.equilibrium`), then asks
-the failure model (`efgcut.cutting.failure`) for the damage state on the converged field. If the
-state changed, the stiffness changes at the points concerned and the same advance is
-re-equilibrated, until the failure model reports no change or a complete chip. If any Newton
-solve in an increment fails, the increment is retried from the last converged state at half the
-advance; after a success the advance grows again. A force is only ever recorded from a
-converged state.
+Each increment (`efgcut.cutting.equilibrium.solve_increment`) advances the tool and solves
+equilibrium, then asks the failure model (`efgcut.cutting.failure`) for the damage state on the
+converged field. If the state changed, the stiffness changes at the points concerned and the same
+advance is re-equilibrated, until the failure model reports no change or a complete chip. If any
+Newton solve in an increment fails, the increment is retried from the last converged state at
+half the advance; after a success the advance grows again (`Cutback`). A force is only ever
+recorded from a converged state. A completed chip is removed and the rest re-equilibrated
+(`efgcut.cutting.chips.cut_chip`); `ChipTally` keeps the chips' quantities.
+
+Where to change what: a new failure model is a class in `efgcut.cutting.failure` and a branch in
+its factory (`failure/factory.py`); the stepper does not change. A new stopping rule is a
+`StopReason` member (with its text in `_DESCRIPTIONS`) and a test in `Stepper._limit_reached`
+(before an increment) or where `Stepper.step` ends the cut.
 """
 
 from __future__ import annotations
 
+import enum
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
-import scipy.sparse as sp
 
-from ..contact import OPEN, SLIP, STICK, ContactResponse
 from ..errors import ConvergenceError
 from ..solver.threads import with_serial_openblas
-from .chips import ChipRecord, chip_points, remove_chip
-from .equilibrium import Counters, Equilibrium, NewtonFailure, initial_tangent
-from .failure import MODE_COLUMNS, DamageState, FailureModel, stiffness_change
+from .chips import ChipRecord, chip_points, cut_chip
+from .config import CuttingCase
+from .equilibrium import (
+    Counters,
+    Equilibrium,
+    Increment,
+    NewtonFailure,
+    State,
+    Tangent,
+    initial_tangent,
+    solve_increment,
+)
+from .failure import MODE_COLUMNS, FailureModel
 from .model import CuttingModel
 
 __all__ = [
@@ -33,28 +48,34 @@ __all__ = [
     "NewtonFailure",
     "SimulationResult",
     "State",
+    "Stepper",
+    "StopReason",
+    "Tangent",
     "simulate",
 ]
 
 
-@dataclass(frozen=True)
-class State:
-    """A converged state (or the start): all that the next increment needs."""
+class StopReason(enum.StrEnum):
+    """Why a cut ended (SimulationResult.stop_reason; summary.json holds the value)."""
 
-    advance: float
-    u: np.ndarray
-    damage: DamageState
-    tangential: np.ndarray  # (n_slaves,) friction force history
-    slave_positions: np.ndarray  # (n_slaves, 2) current positions
-    forces: tuple[float, float] = (0.0, 0.0)
-    n_active: int = 0
-    n_stick: int = 0
-    n_slip: int = 0
+    CHIPS = "chips"  # all the chips wanted were cut
+    MAX_ADVANCE = "max_advance"  # a chip did not complete within max_advance_mm
+    CUT_LENGTH = "cut_length"  # the cut reached cut_length_mm
+    FINE_ZONE = "fine_zone"  # the cut reached the end of the fine zone
+    NO_CONVERGENCE = "no_convergence"  # an increment after the first chip did not converge
 
-    @property
-    def modes(self) -> np.ndarray:
-        """(n_ip,) failure-mode bit flags of the damage state."""
-        return self.damage.modes
+    def describe(self) -> str:
+        """In words, completing "the cut ended by ..."."""
+        return _DESCRIPTIONS[self]
+
+
+_DESCRIPTIONS = {
+    StopReason.CHIPS: "the chips asked for",
+    StopReason.MAX_ADVANCE: "a chip not completing within max_advance_mm",
+    StopReason.CUT_LENGTH: "cut_length_mm",
+    StopReason.FINE_ZONE: "the end of the fine zone (raise fine_ahead_mm to cut further)",
+    StopReason.NO_CONVERGENCE: "an increment that did not converge (see run.log)",
+}
 
 
 @dataclass
@@ -72,10 +93,8 @@ class SimulationResult:
     counters: Counters
     wall_time_s: float
     chips: list[ChipRecord] = field(default_factory=list)
-    #: why the cut ended: "chips" (all wanted cut), "max_advance" (a chip did not complete within
-    #: max_advance_mm), "cut_length" or "fine_zone" (the cut reached its end), "no_convergence"
-    #: (an increment after the first chip did not converge: the cut ends there, stop_message says why)
-    stop_reason: str = "max_advance"
+    #: why the cut ended (no_convergence: stop_message says why)
+    stop_reason: StopReason = StopReason.MAX_ADVANCE
     stop_message: str | None = None
     #: mean and RMS forces after the first chip (see steady_forces), None for a single chip
     steady: dict | None = None
@@ -120,23 +139,282 @@ def history_row(
     return {name: row[name] for name in HISTORY_COLUMNS}
 
 
-def _forces(resp: ContactResponse) -> tuple[float, float]:
-    """Cutting force (tool on workpiece along +x) and thrust force (along -y), N/mm."""
-    total = resp.force.sum(axis=0)
-    return float(total[0]), float(-total[1])
+@dataclass
+class Cutback:
+    """The step-size policy: start at increment_mm, halve after a failed increment, grow by
+    growth_factor after a converged one (up to increment_mm), and give up after max_cutbacks in a
+    row or below min_increment_mm."""
+
+    case: CuttingCase
+    step: float = field(init=False)
+    in_row: int = 0  # failed increments since the last converged one
+
+    def __post_init__(self):
+        self.step = self.case.increment_mm
+
+    def failed(self, target: float, why: NewtonFailure) -> str:
+        """Count a failed increment at `target`; the log line that says so."""
+        self.in_row += 1
+        return f"# cutback at advance {target:.6f} mm: {why}; increment {self.step:.3g} -> {self.step / 2:.3g} mm"
+
+    @property
+    def exhausted(self) -> bool:
+        case = self.case
+        return self.in_row > case.max_cutbacks or self.step * 0.5 < case.min_increment * (1 - 1e-12)
+
+    def halve(self) -> None:
+        self.step *= 0.5
+
+    def succeeded(self) -> None:
+        self.in_row = 0
+
+    def grow(self) -> None:
+        self.step = min(self.step * self.case.growth_factor, self.case.increment_mm)
+
+    def restart(self) -> None:
+        self.step = self.case.increment_mm
+
+    def message(self, target: float, why: NewtonFailure) -> str:
+        """Why the solution did not converge, and what to change."""
+        case = self.case
+        return (
+            f"the solution did not converge at tool advance {target:.6g} mm after "
+            f"{self.in_row - 1} cutback(s) (increment {self.step:.3g} mm; limits: max_cutbacks "
+            f"{case.max_cutbacks}, min_increment_mm {case.min_increment:.3g}; last: {why}). "
+            f"Fix: raise max_newton_iterations (now {case.max_newton_iterations}) or max_cutbacks "
+            f"(now {case.max_cutbacks}), lower increment_mm (now {case.increment_mm}), or lower "
+            f"contact_penalty (now {case.contact_penalty})"
+        )
 
 
-@dataclass(frozen=True)
-class _Increment:
-    state: State
-    equilibrium: Equilibrium
-    stiffness: sp.csr_matrix
-    iterations: int
-    rel_residual: float
-    loops: int
-    chip: bool
-    stiffness_damage: DamageState  # the damage `stiffness` is that of (before a completing check)
-    response: ContactResponse  # the contact state it converged with
+@dataclass
+class ChipTally:
+    """The chips of a cut: the records, the largest forces since the start or the last chip, the
+    advance the present chip began at, and the first chip's quantities (the paper's)."""
+
+    wanted: int
+    records: list[ChipRecord] = field(default_factory=list)
+    peak: list[float] = field(default_factory=lambda: [-np.inf, -np.inf])
+    start: float = 0.0  # advance at which the present chip began (0, or the last removal)
+    first: dict = field(default_factory=dict)  # the first chip's peak, completing forces, advance
+
+    def observe(self, state: State) -> None:
+        fc, ft = state.forces
+        self.peak = [max(self.peak[0], fc), max(self.peak[1], ft)]
+
+    def completed(self, state: State) -> None:
+        """A chip completed at `state` (recorded by `record` once its size is known)."""
+        if not self.first:
+            self.first = {"peak": tuple(self.peak), "forces": state.forces, "advance": state.advance}
+
+    @property
+    def last_wanted(self) -> bool:
+        """Whether the chip being completed is the last the cut wants."""
+        return len(self.records) + 1 >= self.wanted
+
+    def record(self, state: State, area: float, points: int) -> ChipRecord:
+        fc, ft = state.forces
+        chip = ChipRecord(len(self.records) + 1, state.advance, area, points, fc, ft, self.peak[0], self.peak[1])
+        self.records.append(chip)
+        return chip
+
+    def restart(self, state: State) -> None:
+        """The next chip begins at `state` (after a removal)."""
+        self.peak = list(state.forces)
+        self.start = state.advance
+
+    def force_scale(self, state: State, scale: float) -> float:
+        """The force the residual is measured against after a removal: at least the forces that
+        completed this chip and the first chip's peak."""
+        return max(scale, float(np.hypot(*state.forces)), float(np.hypot(*self.first["peak"])))
+
+    def first_quantities(self, state: State, any_history: bool) -> tuple[tuple, tuple, float | None]:
+        """The first chip's (peak, completing forces, advance); without a chip, the peak so far and
+        the last forces."""
+        if self.first:
+            return self.first["peak"], self.first["forces"], self.first["advance"]
+        return (tuple(self.peak) if any_history else state.forces), state.forces, None
+
+
+class Stepper:
+    """One cut, increment by increment: `run` calls `step` until it ends the cut. Holds the
+    committed state with the equilibrium and stiffness it converged with, and the model the cut
+    is on (it changes with each removed chip)."""
+
+    def __init__(
+        self,
+        model: CuttingModel,
+        tangent: Tangent | str = Tangent.LOWRANK,
+        progress: Callable[[State, dict], None] | None = None,
+        log: Callable[[str], None] | None = None,
+    ):
+        self.t_start = time.perf_counter()
+        self.built = self.model = model
+        self.case = case = model.case
+        self.tangent, self.progress = Tangent.of(tangent), progress
+        self.emit = log or (lambda s: None)
+        self.counters = Counters()
+        self.state = State.start(model)
+        self.K = model.stiffness_intact
+        strategy, self.patterns = initial_tangent(self.tangent, model, self.K, self.counters)
+        self.eq = Equilibrium(model, self.K, strategy, self.counters)
+        self.cutback = Cutback(case)
+        self.chips = ChipTally(case.chips_wanted)
+        self.history: list[dict] = []
+        self.snapshots = [self.state]
+        self.limit = case.cut_limit_mm if case.multi_chip or case.cut_length_mm is not None else np.inf
+        self.stop, self.stop_message = StopReason.MAX_ADVANCE, None
+        self.force_scale = 0.0
+
+    def run(self) -> SimulationResult:
+        self.emit(", ".join(HISTORY_COLUMNS))
+        while self.step():
+            pass
+        return self.result()
+
+    def _limit_reached(self) -> StopReason | None:
+        """The stopping rules tested before an increment."""
+        advance, case = self.state.advance, self.case
+        if advance >= self.limit - 1e-12:
+            return StopReason.CUT_LENGTH if case.cut_length_mm is not None else StopReason.FINE_ZONE
+        if advance >= self.chips.start + case.max_advance_mm - 1e-12:
+            return StopReason.MAX_ADVANCE
+        return None
+
+    def _target(self) -> float:
+        state, case, end = self.state, self.case, self.chips.start + self.case.max_advance_mm
+        target = min(state.advance + self.cutback.step, end, self.limit)
+        if self.chips.records and state.n_active == 0 and self.cutback.in_row == 0:
+            # nothing touches the tool (after a chip): the workpiece is at rest, so the tool can
+            # move up to the nearest contact point's distance without touching anything
+            free = _free_advance(self.model, state, self.limit - state.advance)
+            target = min(max(target, state.advance + free - 0.5 * case.increment_mm), end, self.limit)
+        return target
+
+    def _commit(self, inc: Increment) -> None:
+        self.state, self.eq, self.K = inc.state, inc.equilibrium, inc.stiffness
+
+    def _row(self, inc: Increment, chips: int) -> dict:
+        row = history_row(self.state, self.model.failure, inc.iterations, inc.rel_residual, inc.loops, chips)
+        self.history.append(row)
+        self.emit(", ".join(f"{v:.6g}" if isinstance(v, float) else str(v) for v in row.values()))
+        return row
+
+    def _end(self, reason: StopReason, message: str | None = None) -> bool:
+        if message is not None:
+            self.emit(f"# cut ended: {message}")
+        self.stop, self.stop_message = reason, message
+        return False
+
+    def step(self) -> bool:
+        """One increment (with its failure loop) and what follows from it: a cutback, a chip's
+        removal, or the end of the cut. False once the cut has ended."""
+        reason = self._limit_reached()
+        if reason is not None:
+            return self._end(reason)
+        target = self._target()
+        try:
+            inc = solve_increment(self.model, self.state, self.eq, self.K, target, self.counters)
+        except NewtonFailure as why:
+            return self._cut_back(target, why)
+        self.cutback.succeeded()
+        self.counters.increments += 1
+        self._commit(inc)
+        gone = None
+        if inc.chip:
+            t = time.perf_counter()
+            gone = chip_points(self.model, self.state.damage, self.state.advance)
+            self.counters.times["assembly"] += time.perf_counter() - t
+            if self.chips.wanted > 1 and not gone.any():
+                # cutting on, a chip counts when it cuts material off: until then the path's
+                # failure is kept (and the stiffness brought up to it) and the cut goes on
+                self.emit(f"# chip path complete at advance {self.state.advance:.6f} mm but no material cut off yet")
+                inc = inc.caught_up(self.model)
+                self._commit(inc)
+        self.chips.observe(self.state)
+        row = self._row(inc, len(self.chips.records) + inc.chip)
+        if self.counters.increments % max(1, self.case.output_every) == 0 or inc.chip:
+            self.snapshots.append(self.state)
+        if self.progress:
+            self.progress(self.state, row)
+        self.cutback.grow()
+        if not inc.chip:
+            return True
+        self.chips.completed(self.state)
+        if self.chips.last_wanted:
+            self.chips.record(self.state, float(self.model.region.weights[gone].sum()), int(gone.sum()))
+            return self._end(StopReason.CHIPS)
+        return self._remove(gone)
+
+    def _cut_back(self, target: float, why: NewtonFailure) -> bool:
+        self.counters.cutbacks += 1
+        self.emit(self.cutback.failed(target, why))
+        if not self.cutback.exhausted:
+            self.cutback.halve()
+            return True
+        message = self.cutback.message(target, why)
+        if not self.chips.records:
+            raise ConvergenceError(message) from None
+        # after a chip, what has converged is a result: the cut ends here and says why
+        return self._end(StopReason.NO_CONVERGENCE, message)
+
+    def _remove(self, gone: np.ndarray) -> bool:
+        """Remove the chip `gone` that the committed state completed and re-equilibrate the rest
+        at the same advance; the cut ends if it does not come to equilibrium."""
+        state = self.state
+        self.force_scale = self.chips.force_scale(state, self.force_scale)
+        cut = cut_chip(self.model, state, self.K, gone, self.tangent, self.patterns, self.counters, self.force_scale)
+        removal = cut.removal
+        n = self.chips.record(state, removal.area_mm2, removal.points).index
+        self.emit(
+            f"# chip {n} removed at advance {state.advance:.6f} mm: {removal.points} integration points, "
+            f"{removal.area_mm2:.4g} mm^2, {int(removal.pinned_nodes.sum())} nodes pinned"
+        )
+        if cut.error is not None:
+            return self._end(
+                StopReason.NO_CONVERGENCE,
+                f"the workpiece did not come to equilibrium after chip {n} was removed at tool advance "
+                f"{state.advance:.6g} mm ({cut.error}). Fix: lower increment_mm (now {self.case.increment_mm}) or "
+                f"contact_penalty (now {self.case.contact_penalty})",
+            )
+        self.model = removal.model
+        self._commit(cut.increment)
+        if cut.increment.chip:
+            # the failure that completed the chip already completes the next: the removal takes
+            # it at the next increment
+            self.emit(f"# a further chip path is complete right after chip {n}")
+        self._row(cut.increment, n)
+        self.snapshots.append(self.state)
+        self.chips.restart(self.state)
+        self.cutback.restart()
+        return True
+
+    def result(self) -> SimulationResult:
+        state = self.state
+        if self.snapshots[-1] is not state:
+            self.snapshots.append(state)
+        self.counters.count_restored(self.patterns)
+        peak, forces, advance = self.chips.first_quantities(state, bool(self.history))
+        chips = self.chips.records
+        return SimulationResult(
+            model=self.built,
+            final=state,
+            history=self.history,
+            snapshots=self.snapshots,
+            chip_complete=bool(self.chips.first),
+            cutting_force=forces[0],
+            thrust_force=forces[1],
+            peak_cutting_force=peak[0],
+            peak_thrust_force=peak[1],
+            advance_at_chip=advance,
+            counters=self.counters,
+            wall_time_s=time.perf_counter() - self.t_start,
+            chips=chips,
+            stop_reason=self.stop,
+            stop_message=self.stop_message,
+            steady=steady_forces(self.history, chips),
+            final_model=self.model,
+        )
 
 
 @with_serial_openblas
@@ -144,7 +422,7 @@ def simulate(
     model: CuttingModel,
     progress: Callable[[State, dict], None] | None = None,
     log: Callable[[str], None] | None = None,
-    tangent: str = "lowrank",
+    tangent: Tangent | str = Tangent.LOWRANK,
 ) -> SimulationResult:
     """Advance the tool until the first chip is complete (or max_advance_mm), or, with
     case.chips / case.cut_length_mm, on past it: each completed chip is removed
@@ -152,218 +430,11 @@ def simulate(
     cut goes on until the chips are cut, the cut length is reached, or a chip does not complete
     within max_advance_mm.
 
-    tangent: "lowrank" (the default: one factorisation, contact and damage as Woodbury updates)
-    or "direct" (refactorise the full tangent at every Newton iteration, to check the former).
+    tangent: Tangent.LOWRANK ("lowrank", the default: one factorisation, contact and damage as
+    Woodbury updates) or Tangent.DIRECT ("direct": refactorise the full tangent at every Newton
+    iteration, to check the former).
     """
-    t_start = time.perf_counter()
-    built = model
-    case, failure = model.case, model.failure
-    counters = Counters()
-    state = State(
-        advance=0.0,
-        u=np.zeros(model.region.n_dof),
-        damage=failure.initial_state(),
-        tangential=np.zeros(model.n_slaves),
-        slave_positions=model.slave_points.copy(),
-    )
-    committed_K = model.stiffness_intact
-    first_tangent, patterns = initial_tangent(tangent, model, committed_K, counters)
-    committed_eq = Equilibrium(model, committed_K, first_tangent, counters)
-    step = case.increment_mm
-    cutbacks_in_row = 0
-    history: list[dict] = []
-    snapshots = [state]
-    emit = log or (lambda s: None)
-    emit(", ".join(HISTORY_COLUMNS))
-    chips: list[ChipRecord] = []
-    first: dict = {}  # the first chip's peak and completing forces: the paper's quantities
-    peak = [-np.inf, -np.inf]  # since the start or the last chip
-    chip_start = 0.0  # advance at which the present chip began (0, or the last removal)
-    wanted = case.chips_wanted
-    limit = case.cut_limit_mm if case.multi_chip or case.cut_length_mm is not None else np.inf
-    stop, stop_message = "max_advance", None
-    force_scale = 0.0
-    while True:
-        if state.advance >= limit - 1e-12:
-            stop = "cut_length" if case.cut_length_mm is not None else "fine_zone"
-            break
-        if state.advance >= chip_start + case.max_advance_mm - 1e-12:
-            stop = "max_advance"
-            break
-        target = min(state.advance + step, chip_start + case.max_advance_mm, limit)
-        if chips and state.n_active == 0 and cutbacks_in_row == 0:
-            # nothing touches the tool (after a chip): the workpiece is at rest, so the tool can
-            # move up to the nearest contact point's distance without touching anything
-            free = _free_advance(model, state, limit - state.advance)
-            target = min(
-                max(target, state.advance + free - 0.5 * case.increment_mm), chip_start + case.max_advance_mm, limit
-            )
-        try:
-            inc = _increment(model, state, committed_eq, committed_K, target, counters)
-        except NewtonFailure as why:
-            counters.cutbacks += 1
-            cutbacks_in_row += 1
-            emit(f"# cutback at advance {target:.6f} mm: {why}; increment {step:.3g} -> {step / 2:.3g} mm")
-            if cutbacks_in_row > case.max_cutbacks or step * 0.5 < case.min_increment * (1 - 1e-12):
-                message = (
-                    f"the solution did not converge at tool advance {target:.6g} mm after "
-                    f"{cutbacks_in_row - 1} cutback(s) (increment {step:.3g} mm; limits: max_cutbacks "
-                    f"{case.max_cutbacks}, min_increment_mm {case.min_increment:.3g}; last: {why}). "
-                    f"Fix: raise max_newton_iterations (now {case.max_newton_iterations}) or max_cutbacks "
-                    f"(now {case.max_cutbacks}), lower increment_mm (now {case.increment_mm}), or lower "
-                    f"contact_penalty (now {case.contact_penalty})"
-                )
-                if not chips:
-                    raise ConvergenceError(message) from None
-                # after a chip, what has converged is a result: the cut ends here and says why
-                emit(f"# cut ended: {message}")
-                stop, stop_message = "no_convergence", message
-                break
-            step *= 0.5
-            continue
-        cutbacks_in_row = 0
-        counters.increments += 1
-        state, committed_eq, committed_K, chip = inc.state, inc.equilibrium, inc.stiffness, inc.chip
-        gone = None
-        if chip:
-            t = time.perf_counter()
-            gone = chip_points(model, state.damage, state.advance)
-            counters.times["assembly"] += time.perf_counter() - t
-            if wanted > 1 and not gone.any():
-                # cutting on, a chip counts when it cuts material off: until then the path's
-                # failure is kept (and the stiffness brought up to it) and the cut goes on
-                emit(f"# chip path complete at advance {state.advance:.6f} mm but no material cut off yet")
-                committed_eq, committed_K = _catch_up(model, inc, state.damage)
-                chip = False
-        fc, ft = state.forces
-        peak = [max(peak[0], fc), max(peak[1], ft)]
-        row = history_row(state, failure, inc.iterations, inc.rel_residual, inc.loops, len(chips) + chip)
-        history.append(row)
-        emit(", ".join(f"{v:.6g}" if isinstance(v, float) else str(v) for v in row.values()))
-        if counters.increments % max(1, case.output_every) == 0 or chip:
-            snapshots.append(state)
-        if progress:
-            progress(state, row)
-        step = min(step * case.growth_factor, case.increment_mm)
-        if not chip:
-            continue
-        if not first:
-            first = {"peak": tuple(peak), "forces": state.forces, "advance": state.advance}
-        if len(chips) + 1 >= wanted:
-            area = float(model.region.weights[gone].sum())
-            chips.append(_record(len(chips) + 1, state, peak, area, int(gone.sum())))
-            stop = "chips"
-            break
-        t = time.perf_counter()
-        removal = remove_chip(model, state.u, state.damage, committed_K, gone, state.advance)
-        chips.append(_record(len(chips) + 1, state, peak, removal.area_mm2, removal.points))
-        emit(
-            f"# chip {len(chips)} removed at advance {state.advance:.6f} mm: {removal.points} integration points, "
-            f"{removal.area_mm2:.4g} mm^2, {int(removal.pinned_nodes.sum())} nodes pinned"
-        )
-        before = (model, failure, state, committed_eq, committed_K)
-        model, failure, committed_K = removal.model, removal.model.failure, removal.stiffness
-        counters.times["assembly"] += time.perf_counter() - t
-        kept = removal.kept_slaves
-        base = replace(
-            state,
-            u=removal.u,
-            damage=removal.damage,
-            tangential=np.concatenate([state.tangential[kept], np.zeros(model.n_slaves - len(kept))]),
-            # from the rows and field the contact points have now (pinned nodes take no part)
-            slave_positions=model.slave_points + (model.slave_rows @ removal.u).reshape(-1, 2),
-        )
-        # the remaining workpiece, re-equilibrated at the same advance without the chip
-        # from here on the residual is measured against at least the force the first chip took
-        force_scale = max(force_scale, float(np.hypot(*state.forces)), float(np.hypot(*first["peak"])))
-        committed_eq = Equilibrium(
-            model,
-            committed_K,
-            initial_tangent(tangent, model, committed_K, counters, patterns)[0],
-            counters,
-            force_scale,
-        )
-        try:
-            inc = _increment(model, base, committed_eq, committed_K, state.advance, counters)
-        except NewtonFailure as why:
-            stop_message = (
-                f"the workpiece did not come to equilibrium after chip {len(chips)} was removed at tool advance "
-                f"{state.advance:.6g} mm ({why}). Fix: lower increment_mm (now {case.increment_mm}) or "
-                f"contact_penalty (now {case.contact_penalty})"
-            )
-            emit(f"# cut ended: {stop_message}")
-            model, failure, state, committed_eq, committed_K = before
-            stop = "no_convergence"
-            break
-        state, committed_eq, committed_K = inc.state, inc.equilibrium, inc.stiffness
-        if inc.chip:
-            # the failure that completed the chip already completes the next: the removal takes
-            # it at the next increment
-            emit(f"# a further chip path is complete right after chip {len(chips)}")
-        row = history_row(state, failure, inc.iterations, inc.rel_residual, inc.loops, len(chips))
-        history.append(row)
-        emit(", ".join(f"{v:.6g}" if isinstance(v, float) else str(v) for v in row.values()))
-        snapshots.append(state)
-        peak = list(state.forces)
-        chip_start = state.advance
-        step = case.increment_mm
-    if snapshots[-1] is not state:
-        snapshots.append(state)
-    if patterns is not None:
-        # a factor used again after a cutback is refactorised inside its solve: count it as a
-        # factorisation, and its time as factorisation rather than solve
-        counters.restored_factorizations = patterns.n_restored
-        counters.factorizations += patterns.n_restored
-        counters.times["factorization"] += patterns.restore_seconds
-        counters.times["solve"] -= patterns.restore_seconds
-    if first:
-        first_peak, first_forces = first["peak"], first["forces"]
-    else:
-        first_peak = tuple(peak) if history else state.forces
-        first_forces = state.forces
-    return SimulationResult(
-        model=built,
-        final=state,
-        history=history,
-        snapshots=snapshots,
-        chip_complete=bool(first),
-        cutting_force=first_forces[0],
-        thrust_force=first_forces[1],
-        peak_cutting_force=first_peak[0],
-        peak_thrust_force=first_peak[1],
-        advance_at_chip=first.get("advance"),
-        counters=counters,
-        wall_time_s=time.perf_counter() - t_start,
-        chips=chips,
-        stop_reason=stop,
-        stop_message=stop_message,
-        steady=steady_forces(history, chips),
-        final_model=model,
-    )
-
-
-def _record(index: int, state: State, peak, area: float, points: int) -> ChipRecord:
-    return ChipRecord(index, state.advance, area, points, state.forces[0], state.forces[1], peak[0], peak[1])
-
-
-def _catch_up(model: CuttingModel, inc: _Increment, damage: DamageState) -> tuple[Equilibrium, sp.csr_matrix]:
-    """The committed tangent and stiffness of an increment brought up to `damage` (the check
-    that completes a chip path is not re-equilibrated, so its changes are not in them yet)."""
-    eq, K = inc.equilibrium, inc.stiffness
-    points = model.failure.changed_points(inc.stiffness_damage, damage)
-    if points.size == 0:
-        return eq, K
-    change = stiffness_change(
-        model.region,
-        model.pattern,
-        points,
-        model.failure.point_stiffness(inc.stiffness_damage, points),
-        model.failure.point_stiffness(damage, points),
-    )
-    if not change.g.size:
-        return eq, K
-    K = model.pattern.matrix(K.data + change.data)
-    return eq.damaged(K, change, inc.response.base_tangent(model.contact_law)), K
+    return Stepper(model, tangent, progress, log).run()
 
 
 def _free_advance(model: CuttingModel, state: State, most: float) -> float:
@@ -402,65 +473,3 @@ def steady_forces(history: list[dict], chips: list[ChipRecord]) -> dict | None:
         out[f"mean_{key}_force"] = float(np.trapezoid(f, a) / span)
         out[f"rms_{key}_force"] = float(np.sqrt(np.trapezoid(f**2, a) / span))
     return out
-
-
-def _increment(
-    model: CuttingModel, base: State, eq: Equilibrium, K: sp.csr_matrix, target: float, counters: Counters
-) -> _Increment:
-    """Equilibrium at `target`, then failure checks and re-equilibration until nothing changes."""
-    case, failure = model.case, model.failure
-    sol = eq.solve(base, base.u, target)
-    iterations = sol.iterations
-    damage = base.damage
-    loops = 0
-    while True:
-        t = time.perf_counter()
-        new = failure.evaluate(sol.u, target, damage)
-        chip = failure.chip_complete(new, target)
-        counters.times["failure"] += time.perf_counter() - t
-        if chip or not failure.changed(damage, new):
-            if not chip:
-                # nothing that needs re-equilibration changed, but the check's history (the
-                # largest failure index a point has seen, a failed cutting-plane point) is kept
-                damage = new
-            break
-        loops += 1
-        counters.failure_loops += 1
-        if loops > case.max_failure_loops:
-            raise NewtonFailure(f"failure kept spreading after {case.max_failure_loops} re-equilibrations")
-        points = failure.changed_points(damage, new)
-        if points.size:
-            t = time.perf_counter()
-            change = stiffness_change(
-                model.region,
-                model.pattern,
-                points,
-                failure.point_stiffness(damage, points),
-                failure.point_stiffness(new, points),
-            )
-            counters.times["assembly"] += time.perf_counter() - t
-            # a mode can change without changing the stiffness (separation at a point that has
-            # already lost its fibres): then there is nothing to update
-            if change.g.size:
-                K = model.pattern.matrix(K.data + change.data)
-                eq = eq.damaged(K, change, sol.response.base_tangent(model.contact_law))
-        damage = new
-        sol = eq.solve(base, sol.u, target)
-        iterations += sol.iterations
-    resp = sol.response
-    state = State(
-        advance=target,
-        u=sol.u,
-        damage=damage,
-        tangential=np.where(resp.status != OPEN, resp.tangential, 0.0),
-        slave_positions=sol.x,
-        forces=_forces(resp),
-        n_active=int((resp.status != OPEN).sum()),
-        n_stick=int((resp.status == STICK).sum()),
-        n_slip=int((resp.status == SLIP).sum()),
-    )
-    # A chip completed on this converged state: the forces reported are the ones that broke it off,
-    # the damage the one that completed it.
-    if chip:
-        state = replace(state, damage=new)
-    return _Increment(state, eq, K, iterations, sol.relative_residual, loops, chip, damage, resp)

@@ -1,0 +1,267 @@
+"""The paper's dual failure scheme with instant degradation, on a local or an averaged stress.
+
+Kahwash, Shyha and Maheri (Composite Structures, 2017): the primary criterion on the cutting
+plane ahead of the tool tip (their eq. 21, strengths of their Table 1) and, once two neighbouring
+cutting-plane points have failed, the secondary criterion (eq. 22, maximum stress, or another
+criterion of `efgcut.material.damage`) at every integration point, with instant stiffness
+degradation by the factors of their Table 2.
+
+Which stress the criteria read is a strategy, the *sampler*:
+
+- `LocalStress` (failure_model = "seed", the paper): the stress at each point, the secondary
+  criterion with the stiffness of the state being checked;
+- `AveragedStress` (failure_model = "nonlocal"): the effective stresses (those of the intact
+  material at the current strains: the strain drives failure, as in nonlocal damage mechanics,
+  Pijaudier-Cabot and Bazant, J. Engineering Mechanics 113, 1987) averaged with a Gaussian weight
+  over failure_length, in the chip zone. The average of a stress singular at the tool tip is
+  finite and tends to a limit as the cloud is refined, so failure no longer starts at a load that
+  vanishes with the node spacing. The averaging goes through a regular auxiliary grid
+  (`GriddedAverage`), so its memory grows linearly with the cloud.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from typing import Protocol
+
+import numpy as np
+
+from ...assembly import Region, strains, stresses
+from ...discretisation.neighbourhood import GriddedAverage
+from ...material import (
+    LONGITUDINAL,
+    SEPARATION,
+    SHEAR,
+    TRANSVERSE,
+    Degradation,
+    RotatedMaterial,
+    Strengths,
+    max_stress_modes,
+    primary_index,
+)
+from ...material.damage import Criterion
+from .state import InstantState, failure_counts
+from .zone import CuttingZone
+
+DEFAULT_CRITERION = Criterion()
+
+
+class StressSampler(Protocol):
+    """Which stresses the instant model's criteria read (x-y axes)."""
+
+    name: str
+
+    def plane_stress(self, u: np.ndarray) -> np.ndarray:
+        """(n_plane, 3) at the cutting-plane points, for the primary criterion."""
+        ...
+
+    def point_stress(self, u: np.ndarray, stiffness: np.ndarray) -> np.ndarray:
+        """(n_ip, 3) at the integration points, for the secondary criterion; stiffness: (n_ip, 3, 3)
+        that of the state being checked."""
+        ...
+
+    def rebuilt(self, region: Region) -> StressSampler:
+        """The same sampler on a region whose removed points carry no weight."""
+        ...
+
+
+@dataclass(frozen=True)
+class LocalStress:
+    """The stress at each point (the paper): intact stiffness on the cutting plane, the checked
+    state's stiffness at the integration points."""
+
+    region: Region
+    zone: CuttingZone
+    D_intact: np.ndarray
+    name: str = "seed"
+
+    def plane_stress(self, u: np.ndarray) -> np.ndarray:
+        return (self.D_intact @ (self.zone.plane_strain @ u).reshape(-1, 3).T).T
+
+    def point_stress(self, u: np.ndarray, stiffness: np.ndarray) -> np.ndarray:
+        return stresses(stiffness, strains(self.region, u))
+
+    def rebuilt(self, region: Region) -> LocalStress:
+        return replace(self, region=region)
+
+
+@dataclass(frozen=True)
+class AveragedStress:
+    """Effective stresses averaged over `length` (mm) in the chip zone, local ones elsewhere (see
+    the module docstring). Build it with `AveragedStress.build`."""
+
+    region: Region
+    zone: CuttingZone
+    D_intact: np.ndarray
+    length: float
+    points: GriddedAverage  # the averages at the chip zone's integration points
+    plane: GriddedAverage  # ... and at the cutting-plane points
+    name: str = "nonlocal"
+
+    @classmethod
+    def build(cls, region: Region, zone: CuttingZone, D_intact: np.ndarray, length: float) -> AveragedStress:
+        ip, w = region.points, region.weights
+        # the averages reach 2 lengths beyond the zone that can fail, and no further
+        inside = ip[zone.chip_zone]
+        reach = 2.0 * length
+        box = (
+            inside[:, 0].min() - reach,
+            inside[:, 0].max() + reach,
+            inside[:, 1].min() - reach,
+            min(inside[:, 1].max() + reach, ip[:, 1].max()),
+        )
+        points = GriddedAverage.build(inside, ip, w, length, box)
+        plane = GriddedAverage.build(zone.plane_points, ip, w, length, box)
+        return cls(region, zone, D_intact, length, points, plane)
+
+    def _effective(self, u: np.ndarray) -> np.ndarray:
+        """(n_ip, 3) stresses of the intact material at the current strains."""
+        return stresses(self.D_intact, strains(self.region, u))
+
+    def plane_stress(self, u: np.ndarray) -> np.ndarray:
+        return self.plane @ self._effective(u)
+
+    def point_stress(self, u: np.ndarray, stiffness: np.ndarray) -> np.ndarray:
+        sigma = self._effective(u)
+        out = sigma.copy()
+        out[self.zone.chip_zone] = self.points @ sigma
+        return out
+
+    def rebuilt(self, region: Region) -> AveragedStress:
+        # the averages are rebuilt with the new weights: removed points drop out of them
+        return AveragedStress.build(region, self.zone, self.D_intact, self.length)
+
+
+@dataclass(frozen=True)
+class InstantFailure:
+    """The dual scheme with instant degradation (see the module docstring), reading the stresses
+    of `sampler`. Build it with `instant_failure`."""
+
+    region: Region
+    material: RotatedMaterial
+    strengths: Strengths
+    degradation: Degradation
+    normal_strength: float  # F_n on the cutting plane at this fibre angle, MPa
+    shear_strength: float  # F_s, MPa
+    zone: CuttingZone
+    sampler: StressSampler
+    stiffness_table: np.ndarray  # (16, 3, 3) the stiffness of every combination of mode flags
+    criterion: Criterion = DEFAULT_CRITERION
+
+    @property
+    def name(self) -> str:
+        return self.sampler.name
+
+    def initial_state(self) -> InstantState:
+        return InstantState(
+            modes=np.zeros(self.region.n_points, np.int64),
+            plane_failed=np.zeros(len(self.zone.plane_points), bool),
+            onset=False,
+        )
+
+    def point_stiffness(self, state: InstantState, points: np.ndarray | None = None) -> np.ndarray:
+        modes = state.modes if points is None else state.modes[points]
+        return self.stiffness_table[modes]
+
+    def evaluate(self, u: np.ndarray, advance: float, state: InstantState) -> InstantState:
+        modes = state.modes.copy()
+        plane_failed = state.plane_failed.copy()
+        onset = state.onset
+        zone = self.zone
+        # primary criterion (eq. 21) at the cutting-plane points ahead of the tip
+        fp = primary_index(self.sampler.plane_stress(u), self.normal_strength, self.shear_strength)
+        ahead = zone.plane_points[:, 0] > zone.x_tip + advance - 1e-12
+        newly = ahead & ~plane_failed & (fp >= 1.0)
+        if newly.any():
+            plane_failed |= newly
+            band = zone.plane_band
+            modes[(band >= 0) & newly[np.maximum(band, 0)]] |= SEPARATION
+        if not onset:
+            onset = bool(np.any(plane_failed[1:] & plane_failed[:-1]))
+        if onset:
+            # secondary criterion (eq. 22) in material axes at every integration point (the local
+            # sampler with the stiffness of the state being checked, separation included)
+            sig = self.sampler.point_stress(u, self.stiffness_table[modes])
+            modes |= self._secondary_modes(self.material.to_material_axes(sig))
+        modes = state.chips.frozen(state.modes, modes)
+        return replace(state, modes=modes, plane_failed=plane_failed, onset=onset)
+
+    def _secondary_modes(self, sigma_material: np.ndarray) -> np.ndarray:
+        """Mode flags the secondary criterion finds violated: the paper's eq. 22 exactly, or the
+        modes of another criterion whose index is at or above 1 (see `classified_modes`)."""
+        if self.criterion.name == "max-stress":
+            return max_stress_modes(sigma_material, self.strengths)
+        return classified_modes(
+            self.criterion.indices(sigma_material, self.strengths) >= 1.0, sigma_material, self.strengths
+        )
+
+    def changed(self, old: InstantState, new: InstantState) -> bool:
+        return new.onset != old.onset or bool(np.any(new.modes != old.modes))
+
+    def changed_points(self, old: InstantState, new: InstantState) -> np.ndarray:
+        return np.flatnonzero(new.modes != old.modes)
+
+    def broken(self, state: InstantState) -> np.ndarray:
+        return (state.modes & (LONGITUDINAL | SHEAR | SEPARATION)) > 0
+
+    def chip_complete(self, state: InstantState, advance: float) -> bool:
+        """Longitudinal or shear failure (with the separated cutting plane) links the cutting
+        zone at the tool tip to the free surface y = H (after a chip: failure that the earlier
+        chips did not leave behind)."""
+        if not state.onset:
+            return False
+        zone = self.zone
+        failed = state.chips.counted(self.broken(state))
+        if not failed[zone.top_points].any():
+            return False
+        sources = zone.near_tip(self.region.points, advance) | (failed & ((state.modes & SEPARATION) > 0))
+        return zone.graph.connects(failed, sources, zone.top_points)
+
+    def rebuilt(self, region: Region) -> InstantFailure:
+        return replace(self, region=region, sampler=self.sampler.rebuilt(region))
+
+    def counts(self, state: InstantState) -> dict[str, int]:
+        return failure_counts(state)
+
+    def damage_fields(self, state: InstantState) -> dict[str, np.ndarray]:
+        return {}
+
+
+def instant_failure(
+    region: Region,
+    material: RotatedMaterial,
+    strengths: Strengths,
+    degradation: Degradation,
+    plane_strengths: tuple[float, float],
+    zone: CuttingZone,
+    sampler: StressSampler,
+    criterion: Criterion = DEFAULT_CRITERION,
+) -> InstantFailure:
+    """The instant model; plane_strengths: (F_n, F_s) on the cutting plane, MPa."""
+    # the stiffness of all 16 flag combinations: a look-up costs less than rotating per point
+    table = material.stiffness(degradation.factors(np.arange(2 * SEPARATION)))
+    F_n, F_s = plane_strengths
+    return InstantFailure(region, material, strengths, degradation, F_n, F_s, zone, sampler, table, criterion)
+
+
+def classified_modes(failed: np.ndarray, sigma_material: np.ndarray, s: Strengths) -> np.ndarray:
+    """(n,) mode flags of (n, 5) failed criterion modes (FT, FC, MT, MC, S), each classified by the
+    stress over its strength that dominates it.
+
+    Hashin and LaRC03 have no shear mode of their own: in-plane shear acts through their fibre and
+    matrix modes (Hashin's fibre tension, LaRC03's kinking at a vanishing fibre compression, both
+    matrix modes). A failure those modes find is therefore fibre (longitudinal) failure if
+    |sigma_11| / X dominates, matrix (transverse) failure if |sigma_22| / Y does, shear failure if
+    |tau_12| / S12 does; so a point failed in shear degrades with the shear row of Table 2 and
+    counts towards the chip, as under maximum stress."""
+    s11, s22, t12 = sigma_material[:, 0], sigma_material[:, 1], sigma_material[:, 2]
+    fibre = np.abs(s11) / np.where(s11 >= 0, s.XT, s.XC)
+    matrix = np.abs(s22) / np.where(s22 >= 0, s.YT, s.YC)
+    shear = np.abs(t12) / s.S12
+    fibre_failed = failed[:, 0] | failed[:, 1]
+    matrix_failed = failed[:, 2] | failed[:, 3]
+    modes = np.where(fibre_failed & (fibre >= shear), LONGITUDINAL, 0)
+    modes |= np.where(matrix_failed & (matrix >= shear), TRANSVERSE, 0)
+    by_shear = (fibre_failed & (shear > fibre)) | (matrix_failed & (shear > matrix))
+    modes |= np.where(failed[:, 4] | by_shear, SHEAR, 0)
+    return modes
