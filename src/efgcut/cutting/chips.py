@@ -175,7 +175,7 @@ def remove_chip(
     """Take the chip's points (chip: (n_ip,) bool) out of the model; see the module docstring.
     damage: the state that completed the chip (its stiffness is assembled anew; K gives only the
     pattern)."""
-    region, zone = model.region, model.zone
+    region = model.region
     before = damage.chips.removed if damage.chips.removed is not None else np.zeros(region.n_points, bool)
     newly = chip & ~before
     points = np.flatnonzero(newly)
@@ -183,7 +183,6 @@ def remove_chip(
     removed = before | newly
     share = node_share(region, removed)
     active = share >= MIN_NODE_SHARE
-    strong = share >= CONTACT_NODE_SHARE
     pinned_dof = np.repeat(~active, 2)
     # the pinned nodes' columns leave the strain operators, so that neither this assembly nor any
     # later damage update couples them again
@@ -207,8 +206,25 @@ def remove_chip(
     stiffness = model.pattern.matrix(data)
     u = np.where(pinned_dof, 0.0, u)
 
-    # contact points: the old ones off the chip stay; new ones on the surfaces it leaves, each
-    # owned by the remaining integration point it lies next to
+    slaves, kept = _contact_points_after(model, newly, removed, share >= CONTACT_NODE_SHARE, advance)
+    settled = _settled(model, damage, removed)
+    new_damage = replace(damage, chips=ChipMasks(removed, settled))
+    new_model = replace(
+        model,
+        region=new_region,
+        failure=model.failure.rebuilt(new_region),
+        **slaves,
+    )
+    return Removal(new_model, u, new_damage, stiffness, kept, ~active, area, int(points.size))
+
+
+def _contact_points_after(
+    model: CuttingModel, newly: np.ndarray, removed: np.ndarray, strong: np.ndarray, advance: float
+) -> tuple[dict, np.ndarray]:
+    """The contact points after a removal (the CuttingModel fields slave_*), and the indices of the
+    old ones that stay: those off the chip stay; new ones go on the surfaces it leaves, each owned
+    by the remaining integration point it lies next to; all lean on the `strong` nodes only."""
+    region, zone = model.region, model.zone
     owner = model.slave_owner if model.slave_owner is not None else nearest_points(region, model.slave_points)
     kept = np.flatnonzero(~removed[owner])
     surface, surface_owner = _new_surface_points(zone.graph.adjacency, region.points, newly, removed, zone.h_fine)
@@ -219,33 +235,28 @@ def remove_chip(
     surface, surface_owner = surface[covered], surface_owner[covered]
     old_rows, covered = _rows_on_nodes(region, model.slave_points[kept], strong)
     kept = kept[covered]
-    slave_points = np.vstack([model.slave_points[kept], surface])
-    slave_kind = np.concatenate([model.slave_kind[kept], np.full(len(surface), int(ContactPointKind.NEW_SURFACE))])
-    slave_rows = vector_operator(sp.vstack([old_rows, new_rows]).tocsr())
-    slave_owner = np.concatenate([owner[kept], surface_owner])
     below = model.slave_below if model.slave_below is not None else np.zeros(model.n_slaves, bool)
-    slave_below = np.concatenate([below[kept], region.points[surface_owner, 1] < zone.y_cut])
+    new_kind = np.full(len(surface), int(ContactPointKind.NEW_SURFACE))
+    fields = {
+        "slave_points": np.vstack([model.slave_points[kept], surface]),
+        "slave_kind": np.concatenate([model.slave_kind[kept], new_kind]),
+        "slave_rows": vector_operator(sp.vstack([old_rows, new_rows]).tocsr()),
+        "slave_owner": np.concatenate([owner[kept], surface_owner]),
+        "slave_below": np.concatenate([below[kept], region.points[surface_owner, 1] < zone.y_cut]),
+    }
+    return fields, kept
 
-    # broken points next to the removed ones are the new surfaces' failure: the next chip's test
-    # does not count them
+
+def _settled(model: CuttingModel, damage: DamageState, removed: np.ndarray) -> np.ndarray:
+    """Broken points next to the removed ones (and those settled before): the new surfaces'
+    failure, which the next chip's test does not count."""
     near = removed.astype(float)
     for _ in range(2):
-        near = near + zone.graph.adjacency @ near
+        near = near + model.zone.graph.adjacency @ near
     settled = model.failure.broken(damage) & (near > 0) & ~removed
     if damage.chips.settled is not None:
         settled |= damage.chips.settled & ~removed
-    new_damage = replace(damage, chips=ChipMasks(removed, settled))
-    new_model = replace(
-        model,
-        region=new_region,
-        failure=model.failure.rebuilt(new_region),
-        slave_points=slave_points,
-        slave_kind=slave_kind,
-        slave_rows=slave_rows,
-        slave_owner=slave_owner,
-        slave_below=slave_below,
-    )
-    return Removal(new_model, u, new_damage, stiffness, kept, ~active, area, int(points.size))
+    return settled
 
 
 def nearest_points(region, points: np.ndarray) -> np.ndarray:

@@ -2,7 +2,6 @@
 
 from .failure import (
     LONGITUDINAL,
-    MODE_NAMES,
     SEPARATION,
     SHEAR,
     TRANSVERSE,
@@ -25,7 +24,6 @@ from .orthotropic import (
 
 __all__ = [
     "LONGITUDINAL",
-    "MODE_NAMES",
     "SEPARATION",
     "SHEAR",
     "TRANSVERSE",

@@ -1,8 +1,9 @@
-"""Failure criteria, stiffness degradation and chip-completion detection (docs/model.md, sec. 5).
+"""The paper's failure criteria and instant stiffness degradation (docs/model.md, sec. 5).
 
 Failure modes are bit flags per integration point; the stiffness factors of a point are the
 smallest factor of each property over its failed modes (Table 2 of Kahwash, Shyha and Maheri,
-2017), so degradation never stiffens.
+2017), so degradation never stiffens. The failure models that use them, and the chip test, are
+in `efgcut.cutting.failure`.
 """
 
 from __future__ import annotations
@@ -14,12 +15,6 @@ import numpy as np
 from .orthotropic import Strengths
 
 LONGITUDINAL, TRANSVERSE, SHEAR, SEPARATION = 1, 2, 4, 8
-MODE_NAMES = {
-    LONGITUDINAL: "longitudinal",
-    TRANSVERSE: "transverse",
-    SHEAR: "in-plane shear",
-    SEPARATION: "cutting-plane separation",
-}
 
 
 def primary_index(sigma_xy: np.ndarray, normal_strength: float, shear_strength: float) -> np.ndarray:

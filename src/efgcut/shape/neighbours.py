@@ -34,11 +34,6 @@ class Neighbours:
     def mask(self) -> np.ndarray:
         return self.indices >= 0
 
-    @property
-    def safe_indices(self) -> np.ndarray:
-        """Indices with padding replaced by 0, safe for fancy indexing (combine with mask)."""
-        return np.where(self.indices >= 0, self.indices, 0)
-
 
 def validate_radii(radii: np.ndarray, n_nodes: int, support: str) -> np.ndarray:
     """Check support radii and return them as (N,) for circular or (N, 2) for rectangular."""
