@@ -9,10 +9,13 @@ from efgcut.contact import OPEN, tangent_blocks
 from efgcut.cutting import simulation as sim
 from efgcut.cutting.config import make_case
 from efgcut.cutting.equilibrium import Counters, Equilibrium, LowRankTangent, NewtonFailure
-from efgcut.cutting.failure import InstantState, stiffness_change
-from efgcut.cutting.model import build_model
+from efgcut.cutting.failure import AveragedStress, InstantFailure, InstantState, LocalStress, stiffness_change
+from efgcut.cutting.geometry import build_workpiece
+from efgcut.cutting.model import ContactPointKind, build_model, contact_points
+from efgcut.cutting.simulation import StopReason, Tangent
 from efgcut.errors import ConvergenceError
 from efgcut.material import LONGITUDINAL, SHEAR, TRANSVERSE
+from efgcut.material.damage import MODE_LABELS
 from efgcut.solver import PatternSolver
 
 COARSE = dict(nodes=1200, fibre_angle_deg=90.0)
@@ -323,6 +326,11 @@ def test_progressive_damage_grows_never_heals_and_dissipates_energy():
     for a, b in zip(states, states[1:]):
         assert np.all(b.damage >= a.damage) and np.all((b.damage >= 0) & (b.damage <= 1))
     assert np.all(np.diff(energies) >= -1e-12) and energies[-1] > 0
+    # its damage variables as fields for output, one per mode, zero outside the chip zone
+    fields = model.failure.damage_fields(states[-1])
+    assert set(fields) == set(MODE_LABELS)
+    assert max(f.max() for f in fields.values()) == pytest.approx(states[-1].damage.max())
+    assert not any(f[~model.zone.chip_zone].any() for f in fields.values())
 
 
 def test_paraview_output_carries_the_progressive_damage(tmp_path):
@@ -336,3 +344,40 @@ def test_paraview_output_carries_the_progressive_damage(tmp_path):
     mesh = meshio.read(sorted((tmp_path / "vtk").glob("points_*.vtu"))[-1])
     field = mesh.point_data["damage_matrix_compression"]
     assert field.max() == pytest.approx(r.final.damage.damage[:, 3].max())
+
+
+def test_stop_reasons_read_as_text_and_serialise_as_their_values():
+    assert [r.value for r in StopReason] == ["chips", "max_advance", "cut_length", "fine_zone", "no_convergence"]
+    for reason in StopReason:
+        assert reason.describe() and str(reason) == reason.value == f"{reason}"
+        assert StopReason(reason.value) is reason
+    assert json.dumps({"stop_reason": StopReason.FINE_ZONE}) == '{"stop_reason": "fine_zone"}'
+
+
+def test_the_tangent_strategy_is_named_by_enum_or_string():
+    assert Tangent.of("direct") is Tangent.DIRECT and Tangent.of(Tangent.LOWRANK) is Tangent.LOWRANK
+    with pytest.raises(ValueError, match="lowrank"):
+        Tangent.of("cholesky")
+
+
+def test_the_failure_model_is_the_instant_model_with_the_sampler_the_case_names(coarse_model):
+    seed = build_model(make_case(**COARSE, failure_model="seed")).failure
+    assert isinstance(seed, InstantFailure) and isinstance(seed.sampler, LocalStress) and seed.name == "seed"
+    averaged = coarse_model.failure  # the default
+    assert isinstance(averaged, InstantFailure) and isinstance(averaged.sampler, AveragedStress)
+    assert averaged.name == "nonlocal" and averaged.damage_fields(averaged.initial_state()) == {}
+
+
+def test_consecutive_chips_give_the_top_surface_contact_points_through_the_fine_zone():
+    single = make_case(**COARSE)
+    multi = make_case(**COARSE, chips=2)
+    wp = build_workpiece(single)
+    idx, kinds = contact_points(single, wp)
+    assert set(kinds) == {ContactPointKind.STEP_FACE, ContactPointKind.TOP_SURFACE, ContactPointKind.MACHINED_SURFACE}
+    idx_multi, kinds_multi = contact_points(multi, wp)
+    top = wp.nodes[idx[kinds == ContactPointKind.TOP_SURFACE], 0]
+    top_multi = wp.nodes[idx_multi[kinds_multi == ContactPointKind.TOP_SURFACE], 0]
+    reach = float(wp.step_x(single.height_mm))
+    assert top.max() <= reach + single.max_advance_mm + 2 * single.depth_mm
+    assert top_multi.max() > top.max() and top_multi.max() <= reach + multi.fine_ahead_mm
+    assert ContactPointKind(3).label == "new surface"
