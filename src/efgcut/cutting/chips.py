@@ -6,9 +6,9 @@ test counts) connected to the tool tip and to the free surface, and whatever par
 they cut off from the rest of it (the part that reaches the far end of the fine zone), and the
 layer material the tool has passed through (whose undeformed place it occupies). Under the
 paper's instant degradation the failure that completes a chip is a wide zone rather than a line
-(at 4,000 nodes the broken zone reaches 0.45, 0.57 and 0.70 mm ahead of the tip at theta 15, 45
-and 90 when the first chip completes), so the chip is that zone: material that has lost its
-stiffness along the fibres or in shear and no longer holds the layer together.
+(how far ahead of the tip it reaches: docs/benchmarks.md, "Cutting core"), so the chip is that
+zone: material that has lost its stiffness along the fibres or in shear and no longer holds the
+layer together.
 
 Removing the chip (`remove_chip`) is done on the fixed cloud rather than by deleting nodes:
 
@@ -33,10 +33,14 @@ with nodes on one side only, where the moment matrix of a d_max = 1.5 cloud goes
 is no coupling across the crack because there is nothing left across it, no spurious stiffness
 because the chip's points carry none, and no singular stiffness because every remaining degree
 of freedom is either supported by remaining points or pinned.
+
+`cut_chip` is what the stepper calls: the removal, and the remaining workpiece re-equilibrated at
+the same advance without the chip.
 """
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -47,11 +51,19 @@ from ..assembly import assemble_stiffness, vector_operator
 from ..errors import SingularMomentMatrixError
 from ..material import SEPARATION
 from ..shape.mls import shape_functions
-from .failure import DamageState
-from .model import CuttingModel
-
-#: slave_kind of the contact points on the surfaces a removed chip leaves (see model.SLAVE_KINDS)
-NEW_SURFACE = 3
+from ..solver import PatternSolver
+from .equilibrium import (
+    Counters,
+    Equilibrium,
+    Increment,
+    NewtonFailure,
+    State,
+    Tangent,
+    initial_tangent,
+    solve_increment,
+)
+from .failure import ChipMasks, DamageState
+from .model import ContactPointKind, CuttingModel
 
 
 @dataclass(frozen=True)
@@ -86,7 +98,7 @@ def chip_points(model: CuttingModel, damage: DamageState, advance: float) -> np.
     from the rest of the layer (none if nothing links the tip to the surface)."""
     zone, region, case = model.zone, model.region, model.case
     ip = region.points
-    removed = damage.removed if damage.removed is not None else np.zeros(region.n_points, bool)
+    removed = damage.chips.removed if damage.chips.removed is not None else np.zeros(region.n_points, bool)
     layer = zone.chip_zone & (ip[:, 1] > zone.y_cut) & ~removed
     near = zone.near_tip(ip, advance)
     separated = (damage.modes & SEPARATION) > 0
@@ -133,9 +145,10 @@ class Removal:
 #: holds almost nothing, and its stiffness (of the order of the square of that share) would make
 #: the matrix nearly singular.
 MIN_NODE_SHARE = 0.02
-#: Contact points lean only on nodes whose share is at least this (in an intact cloud every node
-#: has 0.22 or more): a node the chip cut almost off is soft, and a contact force on it moves it
-#: far enough in one Newton step to drive its contact point deep into the tool.
+#: Contact points lean only on nodes whose share is at least this (below the least share of a node
+#: in an intact cloud: docs/benchmarks.md, "Cutting core"): a node the chip cut almost off is
+#: soft, and a contact force on it moves it far enough in one Newton step to drive its contact
+#: point deep into the tool.
 CONTACT_NODE_SHARE = 0.2
 
 
@@ -162,15 +175,14 @@ def remove_chip(
     """Take the chip's points (chip: (n_ip,) bool) out of the model; see the module docstring.
     damage: the state that completed the chip (its stiffness is assembled anew; K gives only the
     pattern)."""
-    region, zone = model.region, model.zone
-    before = damage.removed if damage.removed is not None else np.zeros(region.n_points, bool)
+    region = model.region
+    before = damage.chips.removed if damage.chips.removed is not None else np.zeros(region.n_points, bool)
     newly = chip & ~before
     points = np.flatnonzero(newly)
     area = float(region.weights[points].sum())
     removed = before | newly
     share = node_share(region, removed)
     active = share >= MIN_NODE_SHARE
-    strong = share >= CONTACT_NODE_SHARE
     pinned_dof = np.repeat(~active, 2)
     # the pinned nodes' columns leave the strain operators, so that neither this assembly nor any
     # later damage update couples them again
@@ -194,8 +206,25 @@ def remove_chip(
     stiffness = model.pattern.matrix(data)
     u = np.where(pinned_dof, 0.0, u)
 
-    # contact points: the old ones off the chip stay; new ones on the surfaces it leaves, each
-    # owned by the remaining integration point it lies next to
+    slaves, kept = _contact_points_after(model, newly, removed, share >= CONTACT_NODE_SHARE, advance)
+    settled = _settled(model, damage, removed)
+    new_damage = replace(damage, chips=ChipMasks(removed, settled))
+    new_model = replace(
+        model,
+        region=new_region,
+        failure=model.failure.rebuilt(new_region),
+        **slaves,
+    )
+    return Removal(new_model, u, new_damage, stiffness, kept, ~active, area, int(points.size))
+
+
+def _contact_points_after(
+    model: CuttingModel, newly: np.ndarray, removed: np.ndarray, strong: np.ndarray, advance: float
+) -> tuple[dict, np.ndarray]:
+    """The contact points after a removal (the CuttingModel fields slave_*), and the indices of the
+    old ones that stay: those off the chip stay; new ones go on the surfaces it leaves, each owned
+    by the remaining integration point it lies next to; all lean on the `strong` nodes only."""
+    region, zone = model.region, model.zone
     owner = model.slave_owner if model.slave_owner is not None else nearest_points(region, model.slave_points)
     kept = np.flatnonzero(~removed[owner])
     surface, surface_owner = _new_surface_points(zone.graph.adjacency, region.points, newly, removed, zone.h_fine)
@@ -206,33 +235,28 @@ def remove_chip(
     surface, surface_owner = surface[covered], surface_owner[covered]
     old_rows, covered = _rows_on_nodes(region, model.slave_points[kept], strong)
     kept = kept[covered]
-    slave_points = np.vstack([model.slave_points[kept], surface])
-    slave_kind = np.concatenate([model.slave_kind[kept], np.full(len(surface), NEW_SURFACE)])
-    slave_rows = vector_operator(sp.vstack([old_rows, new_rows]).tocsr())
-    slave_owner = np.concatenate([owner[kept], surface_owner])
     below = model.slave_below if model.slave_below is not None else np.zeros(model.n_slaves, bool)
-    slave_below = np.concatenate([below[kept], region.points[surface_owner, 1] < zone.y_cut])
+    new_kind = np.full(len(surface), int(ContactPointKind.NEW_SURFACE))
+    fields = {
+        "slave_points": np.vstack([model.slave_points[kept], surface]),
+        "slave_kind": np.concatenate([model.slave_kind[kept], new_kind]),
+        "slave_rows": vector_operator(sp.vstack([old_rows, new_rows]).tocsr()),
+        "slave_owner": np.concatenate([owner[kept], surface_owner]),
+        "slave_below": np.concatenate([below[kept], region.points[surface_owner, 1] < zone.y_cut]),
+    }
+    return fields, kept
 
-    # broken points next to the removed ones are the new surfaces' failure: the next chip's test
-    # does not count them
+
+def _settled(model: CuttingModel, damage: DamageState, removed: np.ndarray) -> np.ndarray:
+    """Broken points next to the removed ones (and those settled before): the new surfaces'
+    failure, which the next chip's test does not count."""
     near = removed.astype(float)
     for _ in range(2):
-        near = near + zone.graph.adjacency @ near
+        near = near + model.zone.graph.adjacency @ near
     settled = model.failure.broken(damage) & (near > 0) & ~removed
-    if damage.settled is not None:
-        settled |= damage.settled & ~removed
-    new_damage = replace(damage, removed=removed, settled=settled)
-    new_model = replace(
-        model,
-        region=new_region,
-        failure=model.failure.rebuilt(new_region),
-        slave_points=slave_points,
-        slave_kind=slave_kind,
-        slave_rows=slave_rows,
-        slave_owner=slave_owner,
-        slave_below=slave_below,
-    )
-    return Removal(new_model, u, new_damage, stiffness, kept, ~active, area, int(points.size))
+    if damage.chips.settled is not None:
+        settled |= damage.chips.settled & ~removed
+    return settled
 
 
 def nearest_points(region, points: np.ndarray) -> np.ndarray:
@@ -281,3 +305,48 @@ def _rows_on_nodes(region, points: np.ndarray, nodes: np.ndarray) -> tuple[sp.cs
             except SingularMomentMatrixError:
                 pass
         return (sp.vstack(parts).tocsr() if parts else sp.csr_matrix((0, region.n_nodes))), covered
+
+
+@dataclass(frozen=True)
+class ChipCut:
+    """A chip removed (`removal`, whose model the cut goes on with) and the remaining workpiece
+    re-equilibrated at the same advance (`increment`), or why it did not come to equilibrium
+    (`error`; then the cut ends with the state before the removal)."""
+
+    removal: Removal
+    increment: Increment | None
+    error: NewtonFailure | None = None
+
+
+def cut_chip(
+    model: CuttingModel,
+    state: State,
+    stiffness: sp.csr_matrix,
+    chip: np.ndarray,
+    tangent: Tangent | str,
+    patterns: PatternSolver | None,
+    counters: Counters,
+    force_scale: float,
+) -> ChipCut:
+    """Remove the chip (chip: (n_ip,) bool, from `chip_points`) that `state` completed, and
+    re-equilibrate what remains with a fresh tangent of the run's strategy. force_scale (N/mm):
+    the force the residual is measured against from here on (see Equilibrium)."""
+    t = time.perf_counter()
+    removal = remove_chip(model, state.u, state.damage, stiffness, chip, state.advance)
+    new = removal.model
+    kept = removal.kept_slaves
+    base = replace(
+        state,
+        u=removal.u,
+        damage=removal.damage,
+        tangential=np.concatenate([state.tangential[kept], np.zeros(new.n_slaves - len(kept))]),
+        # from the rows and field the contact points have now (pinned nodes take no part)
+        slave_positions=new.slave_points + (new.slave_rows @ removal.u).reshape(-1, 2),
+    )
+    counters.times["assembly"] += time.perf_counter() - t
+    strategy = initial_tangent(tangent, new, removal.stiffness, counters, patterns)[0]
+    eq = Equilibrium(new, removal.stiffness, strategy, counters, force_scale)
+    try:
+        return ChipCut(removal, solve_increment(new, base, eq, removal.stiffness, state.advance, counters))
+    except NewtonFailure as why:
+        return ChipCut(removal, None, why)

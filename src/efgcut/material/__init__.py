@@ -3,7 +3,6 @@ the named materials with their sources (`library`)."""
 
 from .failure import (
     LONGITUDINAL,
-    MODE_NAMES,
     SEPARATION,
     SHEAR,
     TRANSVERSE,
@@ -25,7 +24,6 @@ from .orthotropic import (
 
 __all__ = [
     "LONGITUDINAL",
-    "MODE_NAMES",
     "SEPARATION",
     "SHEAR",
     "TRANSVERSE",
