@@ -632,7 +632,7 @@ def test_suggested_d_max_is_short_and_sensible():
 
 
 def test_a_failed_factorisation_names_d_max(capsys, tmp_path, monkeypatch):
-    import efgcut.cutting.run as run_module
+    import efgcut.runner as run_module
 
     def fails(*a, **k):
         raise SolverError("PARDISO could not factorise the tangent (error -4); it is not positive definite")
@@ -646,7 +646,7 @@ def test_a_failed_factorisation_names_d_max(capsys, tmp_path, monkeypatch):
 
 
 def test_a_set_up_error_leaves_no_folder(capsys, tmp_path, monkeypatch):
-    import efgcut.cutting.run as run_module
+    import efgcut.runner as run_module
 
     def fails(case):
         raise SettingError("d_max", "the supports do not cover the cloud", "raise d_max")

@@ -9,7 +9,7 @@
     efgcut.load_run("runs/my-case").history
     efgcut.load_sweep("sweeps/paper-forces")       # results.csv of `efgcut sweep` as a DataFrame
 
-This layer only wraps `cutting.model.build_model`, `cutting.simulation.simulate` and
+This layer only wraps `cutting.model.build_model`, `runner.simulate_case` and
 `io.results.write_run`; it adds no physics, so a script and `efgcut run` give the same forces.
 Forces follow one sign convention throughout: Fc is the force of the tool on the workpiece along
 +x (the cutting direction), Ft the force along -y (into the workpiece), both in N per mm of width.
@@ -21,10 +21,13 @@ import json
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from .cutting.config import CuttingCase, make_case
+from .cutting.results import ResultField, add_result_attributes
+from .cutting.results import summary as results_summary
 from .errors import EfgcutError
 
 if TYPE_CHECKING:
@@ -42,13 +45,20 @@ def _frame(rows: list[dict]) -> pd.DataFrame:
     return pd.DataFrame.from_records(rows)
 
 
+def _from_raw(result: CuttingResult, f: ResultField):
+    return f.get(result.raw) if f.in_summary else f.from_summary(result.summary)
+
+
 @dataclass
 class CuttingResult:
     """One simulated cut, from `efgcut.simulate`.
 
-    Forces are in N/mm (per unit cutting width): `cutting_force` / `thrust_force` when the first chip
-    completed (or at the last converged state if none did), `peak_*` the maxima over the run.
-    `raw` is the underlying `efgcut.cutting.simulation.SimulationResult` (states, snapshots, counters).
+    Every quantity of `efgcut.cutting.results.RESULT_FIELDS` is an attribute (docs/results.md
+    lists them with units): forces in N/mm (per unit cutting width), `cutting_force` /
+    `thrust_force` when the first chip completed (or at the last converged state if none did),
+    `peak_*` the maxima until then, `mean_*` / `rms_*` after the first chip. `summary` is what
+    summary.json would hold. `raw` is the underlying `efgcut.cutting.simulation.SimulationResult`
+    (states, snapshots, counters).
     """
 
     raw: SimulationResult
@@ -66,65 +76,14 @@ class CuttingResult:
         return self.raw.model
 
     @property
-    def cutting_force(self) -> float:
-        """Fc at the first chip's completion, N/mm."""
-        return self.raw.cutting_force
-
-    @property
-    def thrust_force(self) -> float:
-        """Ft at the first chip's completion, N/mm."""
-        return self.raw.thrust_force
-
-    @property
-    def peak_cutting_force(self) -> float:
-        """Largest Fc until the first chip completed, N/mm."""
-        return self.raw.peak_cutting_force
-
-    @property
-    def peak_thrust_force(self) -> float:
-        """Largest Ft until the first chip completed, N/mm."""
-        return self.raw.peak_thrust_force
-
-    @property
-    def advance_at_chip(self) -> float | None:
-        """Tool advance (mm) at which the first chip completed; None if it did not."""
-        return self.raw.advance_at_chip
-
-    @property
-    def chip_complete(self) -> bool:
-        """Whether the first chip completed before `max_advance_mm`."""
-        return self.raw.chip_complete
-
-    @property
-    def chips(self) -> list[dict]:
-        """The chips cut, in order: advance at completion (mm), area removed (mm^2 per mm of
-        width), integration points removed, forces at completion and peak forces (N/mm)."""
-        return [chip.as_dict() for chip in self.raw.chips]
-
-    @property
-    def n_chips(self) -> int:
-        return len(self.raw.chips)
-
-    @property
-    def mean_cutting_force(self) -> float | None:
-        """Fc averaged over the advance after the first chip, N/mm (None for a single chip)."""
-        return self.raw.steady["mean_cutting_force"] if self.raw.steady else None
-
-    @property
-    def mean_thrust_force(self) -> float | None:
-        """Ft averaged over the advance after the first chip, N/mm (None for a single chip)."""
-        return self.raw.steady["mean_thrust_force"] if self.raw.steady else None
-
-    @property
-    def stop_reason(self) -> str:
-        """Why the cut ended: "chips", "max_advance", "cut_length", "fine_zone" or
-        "no_convergence" (after the first chip; `raw.stop_message` says why)."""
-        return self.raw.stop_reason
-
-    @property
     def wall_time_s(self) -> float:
         """Set-up plus solution time, s (the output files are not included)."""
         return self.setup_time_s + self.raw.wall_time_s
+
+    @cached_property
+    def summary(self) -> dict:
+        """summary.json of this result as `save` would write it (without the output's time)."""
+        return results_summary(self.raw, self.wall_time_s)
 
     @property
     def history(self) -> pd.DataFrame:
@@ -137,24 +96,14 @@ class CuttingResult:
         run.log, history.csv, results.pvd with vtk/ (unless vtk=False), forces.png and damage.png
         (unless figures=False), and summary.json last, whose presence marks a complete run."""
         from .io.atomic import write_text_atomic
-        from .io.results import write_run
+        from .io.results import log_footer, log_header, write_run
 
         folder = Path(folder)
         folder.mkdir(parents=True, exist_ok=True)
-        write_text_atomic(folder / "run.log", "\n".join(self._log_text()) + "\n")
+        lines = [*log_header(self.raw.model), *self.log_lines, *log_footer(self.raw)]
+        write_text_atomic(folder / "run.log", "\n".join(lines) + "\n")
         write_run(self.raw, folder, self.wall_time_s, vtk=vtk, figures=figures)
         return folder
-
-    def _log_text(self) -> list[str]:
-        m = self.raw.model
-        return [
-            f"# efgcut run, settings: {m.case.model_dump_json()}",
-            f"# {m.region.n_nodes} nodes, {m.region.n_points} integration points, "
-            f"finest cell {m.workpiece.h_fine:.4g} mm, {m.n_slaves} contact points",
-            *self.log_lines,
-            f"# chip complete: {self.chip_complete} at advance {self.advance_at_chip}; "
-            f"Fc {self.cutting_force:.4g} N/mm, Ft {self.thrust_force:.4g} N/mm",
-        ]
 
     def __repr__(self) -> str:
         c = self.case
@@ -162,6 +111,9 @@ class CuttingResult:
             f"CuttingResult(rake {c.rake_deg:g} deg, theta {c.fibre_angle_deg:g} deg: Fc {self.cutting_force:.3f}, "
             f"Ft {self.thrust_force:.3f} N/mm, chip_complete={self.chip_complete})"
         )
+
+
+add_result_attributes(CuttingResult, _from_raw)
 
 
 def simulate(
@@ -184,7 +136,7 @@ def simulate(
     `efgcut.cutting.simulation.ConvergenceError` (both `EfgcutError`).
     """
     from .cutting.model import CuttingModel, build_model
-    from .cutting.simulation import simulate as simulate_model
+    from .runner import simulate_case
 
     t0 = time.perf_counter()
     if isinstance(case, CuttingModel):
@@ -204,7 +156,7 @@ def simulate(
         if log:
             log(line)
 
-    raw = simulate_model(model, progress=progress, log=keep)
+    raw = simulate_case(model, progress=progress, log=keep)
     return CuttingResult(raw=raw, setup_time_s=setup_s, log_lines=lines)
 
 
@@ -228,8 +180,9 @@ def _case_from(case: CuttingCase | dict | None, overrides: dict) -> CuttingCase:
 class SavedRun:
     """A run read back from its folder (`efgcut run`, `CuttingResult.save` or one case of a sweep).
 
-    summary: summary.json as a dict (inputs, forces, counters, phase times); history: history.csv
-    as a DataFrame. Forces in N/mm, advance in mm.
+    summary: summary.json as a dict (inputs, results, counters, phase times); history: history.csv
+    as a DataFrame. Every quantity of `efgcut.cutting.results.RESULT_FIELDS` is an attribute, as
+    on `CuttingResult` (docs/results.md). Forces in N/mm, advance in mm.
     """
 
     folder: Path
@@ -241,29 +194,8 @@ class SavedRun:
         """The settings the run used, validated again."""
         return make_case(**self.summary["inputs"])
 
-    @property
-    def cutting_force(self) -> float:
-        return self.summary["cutting_force"]
 
-    @property
-    def thrust_force(self) -> float:
-        return self.summary["thrust_force"]
-
-    @property
-    def peak_cutting_force(self) -> float:
-        return self.summary["peak_cutting_force"]
-
-    @property
-    def peak_thrust_force(self) -> float:
-        return self.summary["peak_thrust_force"]
-
-    @property
-    def advance_at_chip(self) -> float | None:
-        return self.summary["tool_advance_at_chip"]
-
-    @property
-    def chip_complete(self) -> bool:
-        return self.summary["chip_complete"]
+add_result_attributes(SavedRun, lambda run, f: f.from_summary(run.summary))
 
 
 def load_run(folder: str | Path) -> SavedRun:
@@ -290,9 +222,8 @@ def load_sweep(folder: str | Path) -> pd.DataFrame:
     (cutting_force, thrust_force, peak_cutting_force, peak_thrust_force), chip_complete,
     tool_advance_at_chip (mm), n_nodes, n_increments, wall_time_s, the chips cut (n_chips), the mean
     and RMS forces after the first chip (mean_cutting_force, mean_thrust_force, rms_cutting_force,
-    rms_thrust_force: NaN when fewer than two chips were cut), stop_reason and any error message. A
-    results.csv from before a column existed lacks it or leaves it NaN. Rows are sorted by the swept
-    settings."""
+    rms_thrust_force: NaN when fewer than two chips were cut), stop_reason and any error message:
+    the result columns of docs/results.md. Rows are sorted by the swept settings."""
     import pandas as pd
 
     folder = Path(folder)

@@ -313,7 +313,7 @@ def run(
     """Simulate orthogonal cutting until the first chip is complete (or --chips / --cut-length
     consecutive chips); print Fc and Ft."""
     from .cutting.config import load_config, make_case
-    from .cutting.run import check_run_folder, default_run_folder, run_case
+    from .runner import check_run_folder, default_run_folder, run_case
     from .studies.grid import parse_setting
 
     folder = out_path(out)

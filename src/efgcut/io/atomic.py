@@ -66,6 +66,12 @@ def finite_or_none(value):
     return value
 
 
+def is_temporary(path: Path) -> bool:
+    """Whether path is the temporary of an atomic write (`.NAME.*.tmp`), finished or torn."""
+    name = Path(path).name
+    return name.startswith(".") and name.endswith(".tmp")
+
+
 def remove_stale_temporaries(folder: Path) -> None:
     """Delete the temporaries of writes that a killed process left (a finished write renames its
     temporary, so any still there is garbage)."""

@@ -1,4 +1,8 @@
-"""One cutting run from settings to result files, with a progress bar and a log.
+"""One cutting run from settings to its folder, with a progress bar and a log.
+
+Above `efgcut.io` (which writes the files) and `efgcut.cutting` (which builds and simulates), below
+the studies, the API and the CLI: `efgcut run` and a sweep's workers run a case with `run_case`,
+`efgcut.simulate` solves one with `simulate_case`.
 
 A run folder holds only complete results: the model is built before the folder is touched (a
 set-up error leaves nothing), a rerun into the folder of an unfinished run first removes that
@@ -14,11 +18,12 @@ import time
 from datetime import datetime
 from pathlib import Path
 
-from ..errors import FolderError, SolverError
-from ..io.atomic import remove_stale_temporaries
-from .config import CuttingCase
-from .model import build_model
-from .simulation import SimulationResult, simulate
+from .cutting.config import CuttingCase
+from .cutting.model import build_model
+from .cutting.simulation import SimulationResult, simulate
+from .errors import FolderError, SolverError
+from .io.atomic import is_temporary, remove_stale_temporaries
+from .io.results import log_footer, log_header, write_run
 
 #: Everything a run writes into its folder (vtk/ holds the ParaView snapshots).
 RUN_FILES = (
@@ -52,7 +57,7 @@ def check_run_folder(folder: Path, option: str = "--out") -> None:
     if (folder / "summary.json").exists():
         raise FolderError(f"{option} {folder}: holds a finished run already. Fix: choose another folder or remove it")
     if folder.is_dir():
-        other = sorted(p.name for p in folder.iterdir() if p.name not in RUN_FILES and not _is_temporary(p))
+        other = sorted(p.name for p in folder.iterdir() if p.name not in RUN_FILES and not is_temporary(p))
         if other:
             shown = ", ".join(other[:5]) + (" ..." if len(other) > 5 else "")
             raise FolderError(
@@ -67,10 +72,6 @@ def check_run_folder(folder: Path, option: str = "--out") -> None:
         )
     if not os.access(existing, os.W_OK | os.X_OK):
         raise FolderError(f"{option} {folder}: {existing} is not writable. Fix: name a folder you can write to")
-
-
-def _is_temporary(path: Path) -> bool:
-    return path.name.startswith(".") and path.name.endswith(".tmp")
 
 
 def clear_run_folder(folder: Path) -> None:
@@ -91,8 +92,6 @@ def run_case(
     case: CuttingCase, folder: Path, show_progress: bool = True, vtk: bool = True, figures: bool = True
 ) -> tuple[SimulationResult, dict]:
     """Build, simulate and write one case into folder (created; summary.json written last)."""
-    from ..io.results import write_run
-
     t0 = time.perf_counter()
     folder = Path(folder)
     check_run_folder(folder)
@@ -112,11 +111,8 @@ def run_case(
                 log.write(line + "\n")
                 log.flush()
 
-            emit(f"# efgcut run, settings: {case.model_dump_json()}")
-            emit(
-                f"# {model.region.n_nodes} nodes, {model.region.n_points} integration points, "
-                f"finest cell {model.workpiece.h_fine:.4g} mm, {model.n_slaves} contact points"
-            )
+            for line in log_header(model):
+                emit(line)
             try:
                 result = _simulate(model, emit, show_progress)
             except SolverError as err:
@@ -125,14 +121,8 @@ def run_case(
             except Exception as err:
                 emit(f"# failed: {err}")
                 raise
-            emit(
-                f"# chip complete: {result.chip_complete} at advance {result.advance_at_chip}; "
-                f"Fc {result.cutting_force:.4g} N/mm, Ft {result.thrust_force:.4g} N/mm"
-            )
-            if case.multi_chip:
-                emit(
-                    f"# {len(result.chips)} chip(s), stopped by {result.stop_reason}; after the first: {result.steady}"
-                )
+            for line in log_footer(result):
+                emit(line)
         data = write_run(result, folder, time.perf_counter() - t0, vtk=vtk, figures=figures)
     except BaseException as err:
         if isinstance(err, Exception):
@@ -144,6 +134,14 @@ def run_case(
             clear_run_folder(folder)
         raise
     return result, data
+
+
+def simulate_case(model, progress=None, log=None) -> SimulationResult:
+    """simulate(model), with a failed factorisation naming the settings that likely caused it."""
+    try:
+        return simulate(model, progress=progress, log=log)
+    except SolverError as err:
+        raise _with_settings(err, model.case) from None
 
 
 def _simulate(model, emit, show_progress: bool) -> SimulationResult:

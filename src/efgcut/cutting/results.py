@@ -1,0 +1,348 @@
+"""One schema of a run's results: every quantity a run reports, with its unit and meaning.
+
+From `RESULT_FIELDS` alone come summary.json's result keys (`summary`), the columns of a sweep's
+results.csv (`CSV_COLUMNS`, and which of them are numbers: `NUMBER_COLUMNS`), the attributes of
+`efgcut.CuttingResult` and `efgcut.SavedRun` (`add_result_attributes`) and docs/results.md
+(`markdown`; `python -m efgcut.cutting.results > docs/results.md`). A new output is one entry here.
+
+A field's `get` is either a function of the `SimulationResult` (the value is then a key of
+summary.json) or a dotted path into summary.json (a value the summary holds elsewhere: in its run
+block, or nested), which results.csv and the API read from there.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Callable
+from dataclasses import dataclass
+from enum import Enum
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from .._version import __version__
+
+if TYPE_CHECKING:
+    from .simulation import SimulationResult
+
+#: Mean and RMS forces after the first chip (N/mm), in summary.json, results.csv and the report.
+STEADY_KEYS = ("mean_cutting_force", "mean_thrust_force", "rms_cutting_force", "rms_thrust_force")
+
+FORCE_UNITS = "N/mm (per unit cutting width); Fc along +x, Ft along -y, on the workpiece"
+
+
+@dataclass(frozen=True)
+class ResultField:
+    """One quantity of a run's results.
+
+    name: its key in summary.json (or the results.csv column of a value read through a path);
+    get: SimulationResult -> value, or a dotted path into summary.json; csv: a results.csv column;
+    number: a column that must read as a number where it is filled in; attribute: its name on
+    CuttingResult and SavedRun ("" for none; default the name)."""
+
+    name: str
+    unit: str
+    meaning: str
+    get: Callable[[SimulationResult], Any] | str
+    csv: bool = False
+    number: bool = False
+    attribute: str | None = None
+
+    @property
+    def in_summary(self) -> bool:
+        """Whether the value is a key of summary.json computed from the result."""
+        return callable(self.get)
+
+    @property
+    def attr(self) -> str:
+        return self.name if self.attribute is None else self.attribute
+
+    def from_summary(self, data: dict):
+        """The value in a summary.json (None where it is absent, e.g. a failed case's record)."""
+        value: Any = data
+        for key in (self.name,) if self.in_summary else str(self.get).split("."):
+            value = value.get(key) if isinstance(value, dict) else None
+        return value
+
+    def doc(self) -> str:
+        unit = f" ({self.unit})" if self.unit and self.unit != "-" else ""
+        return f"{self.meaning}{unit}."
+
+
+def _text(value):
+    """An enum (a stop reason) as its string value, anything else as it is."""
+    return value.value if isinstance(value, Enum) else value
+
+
+def _steady(key: str) -> Callable[[SimulationResult], Any]:
+    return lambda r: r.steady[key] if r.steady else None
+
+
+def contact_share(result: SimulationResult) -> float | None:
+    """The fraction of the advance after the first chip during which any contact point is active
+    (an increment counts by its length, active when its converged state has contact); None for a
+    single chip, over the advance the mean forces cover."""
+    if not result.steady:
+        return None
+    lo, hi = result.steady["from_mm"], result.steady["to_mm"]
+    rows = [r for r in result.history if lo - 1e-15 <= r["advance_mm"] <= hi + 1e-15]
+    a = np.array([r["advance_mm"] for r in rows])
+    active = np.array([r["active_contacts"] > 0 for r in rows[1:]], bool)
+    span = hi - lo
+    if len(a) < 2 or span <= 0:
+        return None
+    return float(np.diff(a)[active].sum() / span)
+
+
+def _subsurface(result: SimulationResult) -> dict:
+    from .failure import subsurface_damage  # deferred: `import efgcut` need not pay for scipy
+
+    m = result.model
+    return subsurface_damage(m.region.points, result.final.modes, m.workpiece.y_cut, m.case.plane_spacing)
+
+
+#: The schema, in the order of results.csv's columns (fields that are no column sit where they read best).
+RESULT_FIELDS: tuple[ResultField, ...] = (
+    ResultField(
+        "cutting_force",
+        "N/mm",
+        "Fc when the first chip completed (at the last state if none did)",
+        lambda r: r.cutting_force,
+        csv=True,
+        number=True,
+    ),
+    ResultField(
+        "thrust_force",
+        "N/mm",
+        "Ft when the first chip completed (at the last state if none did)",
+        lambda r: r.thrust_force,
+        csv=True,
+        number=True,
+    ),
+    ResultField(
+        "peak_cutting_force",
+        "N/mm",
+        "largest Fc until the first chip completed",
+        lambda r: r.peak_cutting_force,
+        csv=True,
+        number=True,
+    ),
+    ResultField(
+        "peak_thrust_force",
+        "N/mm",
+        "largest Ft until the first chip completed",
+        lambda r: r.peak_thrust_force,
+        csv=True,
+        number=True,
+    ),
+    ResultField("force_units", "-", "the unit and sign convention of every force", lambda r: FORCE_UNITS, attribute=""),
+    ResultField(
+        "chip_complete",
+        "-",
+        "whether the first chip completed before max_advance_mm",
+        lambda r: r.chip_complete,
+        csv=True,
+    ),
+    ResultField(
+        "tool_advance_at_chip",
+        "mm",
+        "tool advance at which the first chip completed; None if it did not",
+        lambda r: r.advance_at_chip,
+        csv=True,
+        attribute="advance_at_chip",
+    ),
+    ResultField("n_nodes", "-", "nodes of the cloud", "n_nodes", csv=True),
+    ResultField("n_increments", "-", "converged increments", "n_increments", csv=True),
+    ResultField("wall_time_s", "s", "set-up, solution and output time of the run", "wall_time_s", csv=True),
+    ResultField("n_chips", "-", "chips cut", lambda r: len(r.chips), csv=True),
+    ResultField(
+        "chips",
+        "-",
+        "the chips cut, in order: advance at completion (mm), area removed "
+        "(mm^2 per mm of width), integration points removed, forces at completion and peak "
+        "forces while it formed (N/mm)",
+        lambda r: [chip.as_dict() for chip in r.chips],
+    ),
+    ResultField(
+        "mean_cutting_force",
+        "N/mm",
+        "Fc averaged over the advance after the first chip; None for a single chip",
+        _steady("mean_cutting_force"),
+        csv=True,
+        number=True,
+    ),
+    ResultField(
+        "mean_thrust_force",
+        "N/mm",
+        "Ft averaged over the advance after the first chip; None for a single chip",
+        _steady("mean_thrust_force"),
+        csv=True,
+        number=True,
+    ),
+    ResultField(
+        "rms_cutting_force",
+        "N/mm",
+        "RMS of Fc over the advance after the first chip; None for a single chip",
+        _steady("rms_cutting_force"),
+        csv=True,
+        number=True,
+    ),
+    ResultField(
+        "rms_thrust_force",
+        "N/mm",
+        "RMS of Ft over the advance after the first chip; None for a single chip",
+        _steady("rms_thrust_force"),
+        csv=True,
+        number=True,
+    ),
+    ResultField(
+        "steady_advance_mm",
+        "mm",
+        "the advance [from, to] the mean forces cover; None for a single chip",
+        lambda r: [r.steady["from_mm"], r.steady["to_mm"]] if r.steady else None,
+    ),
+    ResultField(
+        "stop_reason",
+        "-",
+        'why the cut ended: "chips", "max_advance", "cut_length", "fine_zone" or '
+        '"no_convergence" (after the first chip; stop_message says why)',
+        lambda r: _text(r.stop_reason),
+        csv=True,
+    ),
+    ResultField(
+        "stop_message",
+        "-",
+        "what stopped a cut that did not converge after the first chip, else None",
+        lambda r: r.stop_message,
+    ),
+    ResultField(
+        "subsurface_damage_depth_mm",
+        "mm",
+        "damage below the cutting plane in the final state, per "
+        "failure mode and for any mode: the deepest failed point (max_mm) and the mean over columns "
+        "along the cut of each column's deepest failed point (mean_mm)",
+        _subsurface,
+    ),
+    ResultField(
+        "subsurface_damage_max_mm",
+        "mm",
+        "deepest failed point below the cutting plane, any mode",
+        "subsurface_damage_depth_mm.any.max_mm",
+        csv=True,
+        number=True,
+    ),
+    ResultField(
+        "contact_share",
+        "-",
+        "fraction of the advance after the first chip during which any contact point is active; None for a single chip",
+        contact_share,
+        csv=True,
+        number=True,
+    ),
+)
+
+#: The fields by name.
+FIELDS = {f.name: f for f in RESULT_FIELDS}
+#: results.csv's result columns, in order (a sweep adds case_id, the swept settings, status, error).
+CSV_COLUMNS = tuple(f.name for f in RESULT_FIELDS if f.csv)
+#: The results.csv columns that must read as numbers where they are filled in.
+NUMBER_COLUMNS = tuple(f.name for f in RESULT_FIELDS if f.csv and f.number)
+
+#: summary.json's run block beside the results: version, settings, the model's size, the work done.
+RUN_BLOCK: tuple[tuple[str, str, str], ...] = (
+    ("efgcut_version", "-", "the efgcut version that ran the case"),
+    ("inputs", "-", "every setting of the case (docs/settings.md)"),
+    ("n_nodes", "-", "nodes of the cloud"),
+    ("n_integration_points", "-", "integration points"),
+    ("finest_cell_mm", "mm", "edge of the finest background cell"),
+    ("n_increments", "-", "converged increments"),
+    ("n_newton_iterations", "-", "Newton iterations, all solves"),
+    ("n_cutbacks", "-", "increments retried at half the advance"),
+    ("n_factorizations", "-", "numeric factorisations of the tangent"),
+    ("n_back_substitutions", "-", "solves with a factorisation"),
+    ("n_failure_loops", "-", "re-equilibrations after a change of the damage state"),
+    ("n_damage_updates", "-", "damage changes absorbed as low-rank updates"),
+    ("phase_times_s", "s", "time per phase: set-up steps, factorisation, solve, contact, failure, assembly, output"),
+    ("wall_time_s", "s", "set-up, solution and output time of the run"),
+)
+
+
+def summary(result: SimulationResult, wall_time_s: float) -> dict:
+    """summary.json of a run: the results of RESULT_FIELDS between the inputs and the run block."""
+    m = result.model
+    c = result.counters
+    return {
+        "efgcut_version": __version__,
+        "inputs": m.case.model_dump(mode="json"),
+        **{f.name: f.get(result) for f in RESULT_FIELDS if f.in_summary},
+        "n_nodes": m.region.n_nodes,
+        "n_integration_points": m.region.n_points,
+        "finest_cell_mm": m.workpiece.h_fine,
+        "n_increments": c.increments,
+        "n_newton_iterations": c.newton_iterations,
+        "n_cutbacks": c.cutbacks,
+        "n_factorizations": c.factorizations,
+        "n_back_substitutions": c.back_substitutions,
+        "n_failure_loops": c.failure_loops,
+        "n_damage_updates": c.damage_updates,
+        "phase_times_s": {**{f"setup_{k}": v for k, v in m.timings.items()}, **c.times},
+        "wall_time_s": wall_time_s,
+    }
+
+
+def csv_values(data: dict) -> dict:
+    """The results.csv columns of a case's summary.json (None where a failed case has none)."""
+    return {name: FIELDS[name].from_summary(data) for name in CSV_COLUMNS}
+
+
+def add_result_attributes(cls: type, read: Callable[[Any, ResultField], Any]) -> type:
+    """Give cls a read-only property per field (its `attr`), documented from the field's meaning
+    and unit: read(instance, field) gives the value. Names cls defines itself are left alone."""
+    for f in RESULT_FIELDS:
+        if not f.attr or f.attr in cls.__dict__:
+            continue
+        prop = property(lambda self, f=f: read(self, f), doc=f.doc())
+        setattr(cls, f.attr, prop)
+    return cls
+
+
+HEADER = """# Results
+
+Every quantity a run reports: its key in summary.json (and column of a sweep's results.csv), unit
+and meaning. Forces are {force_units}.
+
+Generated from `efgcut.cutting.results.RESULT_FIELDS` by `python -m efgcut.cutting.results >
+docs/results.md`; a test checks that this file is up to date.
+
+## Results
+
+The attribute is the name on `efgcut.CuttingResult` and `efgcut.SavedRun`.
+
+| key | unit | results.csv | attribute | meaning |
+|---|---|---|---|---|
+"""
+
+RUN_HEADER = """
+## Run block of summary.json
+
+| key | unit | meaning |
+|---|---|---|
+"""
+
+
+def markdown() -> str:
+    """docs/results.md."""
+    lines = [HEADER.format(force_units=FORCE_UNITS)]
+    for f in RESULT_FIELDS:
+        where = "column" if f.csv else ""
+        source = "" if f.in_summary else f" (summary.json: `{f.get}`)"
+        attr = f"`{f.attr}`" if f.attr else ""
+        lines.append(f"| `{f.name}` | {f.unit} | {where} | {attr} | {f.meaning}{source} |\n")
+    lines.append(RUN_HEADER)
+    for name, unit, meaning in RUN_BLOCK:
+        lines.append(f"| `{name}` | {unit} | {meaning} |\n")
+    return "".join(lines)
+
+
+if __name__ == "__main__":
+    sys.stdout.write(markdown())
