@@ -22,9 +22,9 @@ from efgcut.studies.report import (
     swept_axes,
     tables,
 )
-from efgcut.studies.sweep import NESTED_RESULT_KEYS, RESULT_KEYS
+from efgcut.cutting.results import CSV_COLUMNS
 
-RESULT_COLUMNS = ["status", *RESULT_KEYS, *NESTED_RESULT_KEYS, "error"]
+RESULT_COLUMNS = ["status", *CSV_COLUMNS, "error"]
 WEIGHT_OFFSET = {"cubic": 0.0, "quartic": 0.5}
 
 

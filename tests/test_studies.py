@@ -138,7 +138,7 @@ CHIP_SUMMARY = {
 }
 
 
-def test_results_csv_has_the_chip_columns_and_reads_older_summaries(tmp_path):
+def test_results_csv_has_the_chip_columns(tmp_path):
     import json
 
     from efgcut.api import load_sweep
@@ -148,7 +148,7 @@ def test_results_csv_has_the_chip_columns_and_reads_older_summaries(tmp_path):
     out = tmp_path / "s"
     out.mkdir()
     cases = prepare_store(out, small_sweep(**{"fibre-angle": "45,90", "chips": "3"}))
-    newer = {
+    three = {
         **CHIP_SUMMARY,
         "n_chips": 3,
         "chips": [{"chip": i, "advance_mm": 0.02 * i} for i in (1, 2, 3)],
@@ -158,7 +158,8 @@ def test_results_csv_has_the_chip_columns_and_reads_older_summaries(tmp_path):
         "rms_thrust_force": 0.75,
         "stop_reason": "chips",
     }
-    for case, data in zip(cases, (newer, CHIP_SUMMARY)):  # the second as a summary from before chips
+    one = {**CHIP_SUMMARY, "n_chips": 1, "mean_cutting_force": None, "stop_reason": "max_advance"}
+    for case, data in zip(cases, (three, one)):
         (out / "cases" / case["id"]).mkdir(parents=True)
         (out / "cases" / case["id"] / "summary.json").write_text(json.dumps(data))
     write_results(out)
@@ -168,31 +169,34 @@ def test_results_csv_has_the_chip_columns_and_reads_older_summaries(tmp_path):
     assert "stop_reason" in header and "chips" in header  # the swept setting, beside the results
     assert "advance_mm" not in (out / "results.csv").read_text()  # the per-chip list stays in summary.json
     rows = {r["case_id"]: r for r in read_results(out)}
-    new, old = rows[cases[0]["id"]], rows[cases[1]["id"]]
+    new, single = rows[cases[0]["id"]], rows[cases[1]["id"]]
     assert new["n_chips"] == 3 and new["mean_cutting_force"] == 70.5 and new["rms_thrust_force"] == 0.75
     assert new["stop_reason"] == "chips"
-    assert old["n_chips"] is None and old["mean_cutting_force"] is None and old["stop_reason"] is None
+    assert single["n_chips"] == 1 and single["mean_cutting_force"] is None and single["stop_reason"] == "max_advance"
     frame = load_sweep(out)
-    assert frame["mean_cutting_force"].isna().sum() == 1 and frame["stop_reason"].isna().sum() == 1
+    assert frame["mean_cutting_force"].isna().sum() == 1 and frame["stop_reason"].isna().sum() == 0
 
 
-def test_an_older_results_csv_without_the_chip_columns_still_loads(tmp_path):
-    from efgcut.api import load_sweep
-    from efgcut.studies.report import build_report, read_results
+def test_a_results_csv_lacking_a_result_column_is_rebuilt_from_the_cases(tmp_path):
+    import json
 
-    out = tmp_path / "old"
+    from efgcut.cutting.results import CSV_COLUMNS
+    from efgcut.studies.sweep import check_results_file, prepare_store, write_results
+
+    out = tmp_path / "s"
     out.mkdir()
-    header = "case_id,fibre_angle_deg,status," + ",".join(CHIP_SUMMARY) + ",error"
-    lines = [header] + [
-        f"c{i},{theta},done," + ",".join(str(v) for v in CHIP_SUMMARY.values()) + ","
-        for i, theta in enumerate((45.0, 90.0))
-    ]
-    (out / "results.csv").write_text("\n".join(lines) + "\n")
-    assert len(read_results(out)) == 2
-    frame = load_sweep(out)
-    assert list(frame["fibre_angle_deg"]) == [45.0, 90.0] and "n_chips" not in frame.columns
-    info = build_report(out)
-    assert info["figures"] == ["forces.png"]
+    (case,) = prepare_store(out, small_sweep(**{"fibre-angle": "90"}))
+    (out / "cases" / case["id"]).mkdir(parents=True)
+    (out / "cases" / case["id"] / "summary.json").write_text(json.dumps(CHIP_SUMMARY))
+    write_results(out)
+    assert check_results_file(out) == ""
+    lines = (out / "results.csv").read_text().splitlines()
+    cut = lines[0].split(",").index("contact_share")
+    (out / "results.csv").write_text(
+        "\n".join(",".join(f for i, f in enumerate(line.split(",")) if i != cut) for line in lines) + "\n"
+    )
+    assert "contact_share" in check_results_file(out)
+    assert set(CSV_COLUMNS) <= set((out / "results.csv").read_text().splitlines()[0].split(","))
 
 
 def test_steady_forces_preset_is_the_papers_grid_at_three_chips():

@@ -15,6 +15,7 @@ from .atomic import write_csv_atomic, write_json_atomic
 from .plots import damage_figure, forces_figure
 from .vtk import VtkWriter
 
+
 def log_header(model) -> list[str]:
     """The first lines of run.log: the settings and the model's size."""
     return [

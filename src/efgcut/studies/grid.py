@@ -23,7 +23,6 @@ MAX_CASES = 10_000
 #: nodes; these reach 40,000). steady-forces is the paper's grid cut on over consecutive chips,
 #: which the paper does not do: its forces are those of the first chip.
 PAPER_THETAS = [0.0, 15.0, 30.0, 45.0, 60.0, 75.0, 90.0]
-SEED_THETAS = PAPER_THETAS  # the earlier name
 #: Chips cut per case by the steady-forces study: the first chip and two more to average over.
 STEADY_CHIPS = 3
 STUDIES: dict[str, dict[str, list]] = {

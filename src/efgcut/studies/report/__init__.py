@@ -1,0 +1,124 @@
+"""`efgcut report DIR`: figures, a Markdown report and a self-contained HTML page from a sweep.
+
+Works for any sweep: every line in a figure joins cases that differ only in the quantity on its
+x-axis (one line per combination of the other swept settings, named in the legend), and the
+tables are sorted by every swept setting. The cutting forces that Kahwash, Shyha and Maheri state
+in their paper (efgcut.data/paper_reported.csv) are marked where a rake and fibre angle match.
+
+    rows      reading results.csv and the paper's forces; sorting and grouping the cases
+    figures   the figures (matplotlib Figures, or PNG bytes)
+    tables    the tables per rake
+    render    report.md and report.html from the report's parts
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from ...errors import EfgcutError
+from ...io.atomic import write_bytes_atomic, write_text_atomic
+from .figures import (
+    convergence_figure,
+    convergence_plot,
+    forces_figure,
+    forces_plot,
+    sensitivity_figure,
+    sensitivity_plot,
+    steady_figure,
+    steady_plot,
+)
+from .render import Report, html_page, markdown
+from .rows import SOURCE, done_rows, has_mean_forces, paper_reference, read_results, swept_axes, with_defaults
+from .tables import HEAD, STEADY_HEAD, tables
+
+__all__ = [
+    "HEAD",
+    "SOURCE",
+    "STEADY_HEAD",
+    "Report",
+    "build_report",
+    "convergence_figure",
+    "convergence_plot",
+    "forces_figure",
+    "forces_plot",
+    "has_mean_forces",
+    "paper_reference",
+    "read_results",
+    "sensitivity_figure",
+    "sensitivity_plot",
+    "steady_figure",
+    "steady_plot",
+    "swept_axes",
+    "tables",
+]
+
+
+def _figures(done: list[dict], ref: dict, swept: list[str]) -> dict[str, bytes]:
+    """forces.png, steady_forces.png when the cases cut consecutive chips, and sensitivity and
+    node-convergence figures for whichever of d_max, weight and nodes the sweep varies."""
+    beside_theta = [k for k in swept if k not in ("rake_deg", "fibre_angle_deg")]
+    figures = {"forces.png": forces_figure(done, ref, beside_theta)}
+    if has_mean_forces(done):
+        figures["steady_forces.png"] = steady_figure(done, ref, beside_theta)
+    for key, name in (("d_max", "sensitivity_dmax.png"), ("weight", "sensitivity_weight.png")):
+        if key in swept:
+            figures[name] = sensitivity_figure(done, key, key, [k for k in beside_theta if k != key])
+    if "nodes" in swept:
+        figures["convergence_nodes.png"] = convergence_figure(done, [k for k in swept if k != "nodes"])
+    return figures
+
+
+def _paragraphs(rows: list[dict], done: list[dict], failed: list[dict], swept: list[str], steady: bool) -> list[str]:
+    counts = (
+        f"{len(done)} cases done, {len(failed)} failed, {len(rows) - len(done) - len(failed)} pending. "
+        "Forces in N/mm per unit width; Fc along +x and Ft along -y on the workpiece; 'peak' is the maximum "
+        "over the run, 'at chip' the value when the first chip completed."
+    )
+    if steady:
+        counts += (
+            " The cases cut consecutive chips: 'peak' is the first chip's (up to its completion), 'mean' and "
+            "'RMS' are over the cut after the first chip, weighted by the advance (none for a case that cut one)."
+        )
+    return [
+        counts,
+        f"Reference values: {SOURCE}.",
+        f"Swept settings: {', '.join(swept) if swept else 'none'}. Each line in a figure joins cases that differ "
+        "only in the quantity on its x-axis; the tables are sorted by every swept setting.",
+    ]
+
+
+def build_report(folder: Path) -> dict:
+    """Write FOLDER/report/: the figures (see _figures), report.md and a self-contained report.html.
+    Returns {'figures': names, 'tables': tables(...) in HEAD's columns, 'report_tables' and
+    'columns': the tables of report.md (with STEADY_HEAD's columns when there are mean forces) and
+    their head, 'folder': the report folder}."""
+    folder = Path(folder)
+    rows = read_results(folder)
+    meta_path = folder / "sweep.json"
+    definition = json.loads(meta_path.read_text())["definition"] if meta_path.exists() else {}
+    done = with_defaults(done_rows(rows), definition.get("base"))
+    if not done:
+        raise EfgcutError(f"{folder}: no finished case to report on ({len(rows)} cases, none done)")
+    ref = paper_reference()
+    swept = swept_axes(done, list(definition.get("axes", [])) or None)
+    figures = _figures(done, ref, swept)
+    report_dir = folder / "report"
+    for name, data in figures.items():
+        write_bytes_atomic(report_dir / name, data)
+    steady = has_mean_forces(done)
+    tabs = tables(done, ref, swept)
+    # report.md and report.html show the mean forces too; "tables" stays in HEAD's columns
+    wide, head = (tables(done, ref, swept, steady=True), HEAD + STEADY_HEAD) if steady else (tabs, HEAD)
+    failed = [r for r in rows if r["status"] == "failed"]
+    report = Report(
+        title=f"efgcut sweep report: {folder.name}",
+        paragraphs=_paragraphs(rows, done, failed, swept, steady),
+        figures=figures,
+        tables=wide,
+        columns=head,
+        failed=[(r["case_id"], r["error"]) for r in failed],
+    )
+    write_text_atomic(report_dir / "report.md", markdown(report))
+    write_text_atomic(report_dir / "report.html", html_page(report))
+    return {"figures": list(figures), "tables": tabs, "report_tables": wide, "columns": head, "folder": str(report_dir)}

@@ -1,0 +1,262 @@
+"""The results store of a sweep (its --out folder), which survives kill -9:
+
+    sweep.json          the sweep's definition and its cases (written once, atomically)
+    cases/<id>/         one run's files; summary.json (written last) marks a finished case,
+                        error.json a failed one
+    results.csv         one row per case, rebuilt atomically after every finished case
+    events.log          one line per case started, done or failed, with the worker's PID
+    .lock               held (flock) by the running sweep; names its PID
+A case without summary.json or error.json is pending, so a rerun of the same command resumes;
+a folder holding a different sweep, or in use by a live sweep, is refused.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import time
+from contextlib import contextmanager
+from pathlib import Path
+
+from ..._version import __version__
+from ...cutting.results import CSV_COLUMNS, NUMBER_COLUMNS, csv_values
+from ...errors import FolderError
+from ...io.atomic import is_temporary, write_csv_atomic, write_json_atomic
+from ..grid import Sweep, case_id
+
+SWEEP_FILE = "sweep.json"
+LOCK_FILE = ".lock"
+EVENTS_FILE = "events.log"
+
+
+def _normalise(obj):
+    return json.loads(json.dumps(obj, sort_keys=True))
+
+
+def _read_json(path: Path):
+    """The JSON in path, or None if it is missing, torn or not JSON (a damaged file is no result)."""
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+        return None
+
+
+def _check_shape(meta, path: Path) -> None:
+    """sweep.json as written by prepare_store, or a message naming the file."""
+
+    def fail(what):
+        raise FolderError(
+            f"{path}: is not an efgcut sweep file ({what}). Fix: use another --out folder, or remove "
+            f"{SWEEP_FILE} to start the sweep there afresh"
+        )
+
+    if not isinstance(meta, dict):
+        fail("not a JSON object")
+    definition = meta.get("definition")
+    if (
+        not isinstance(definition, dict)
+        or not isinstance(definition.get("axes"), dict)
+        or not isinstance(definition.get("base", {}), dict)
+    ):
+        fail("no 'definition' with 'axes' and 'base' tables")
+    cases = meta.get("cases")
+    if not isinstance(cases, list) or not all(
+        isinstance(c, dict) and isinstance(c.get("id"), str) and isinstance(c.get("settings"), dict) for c in cases
+    ):
+        fail("no 'cases' list of {'id', 'settings'}")
+    if any(not c["id"] or "/" in c["id"] or c["id"].startswith(".") for c in cases):
+        fail("a case id is not a folder name")
+
+
+def read_sweep_file(out: Path) -> dict:
+    path = Path(out) / SWEEP_FILE
+    try:
+        meta = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
+        raise FolderError(
+            f"{path}: is unreadable ({err}). Fix: use another --out folder, or remove {SWEEP_FILE} "
+            "to start the sweep there afresh"
+        ) from None
+    _check_shape(meta, path)
+    return meta
+
+
+def prepare_store(out: Path, sweep: Sweep) -> list[dict]:
+    """Create or check the store (the caller holds its lock); returns [{'id', 'settings'}] for every case."""
+    out = Path(out)
+    cases = [{"id": case_id(s), "settings": s} for s in sweep.cases()]
+    definition = _normalise(sweep.definition())
+    path = out / SWEEP_FILE
+    if path.exists():
+        old = read_sweep_file(out)
+        if _normalise(old.get("definition")) != definition:
+            raise FolderError(
+                f"--out {out} holds a different sweep (axes {old['definition'].get('axes')}); "
+                "results are not mixed. Fix: use another folder, or repeat that sweep's command to resume it"
+            )
+        _discard_damaged_results(out, old["cases"])
+        return old["cases"]
+    foreign = [p.name for p in out.iterdir() if p.name != LOCK_FILE and not is_temporary(p)]
+    if foreign:
+        raise FolderError(
+            f"--out {out} is not empty and holds no sweep ({', '.join(sorted(foreign)[:5])}). "
+            "Fix: use a new or empty folder"
+        )
+    write_json_atomic(path, {"efgcut_version": __version__, "definition": definition, "cases": cases})
+    return cases
+
+
+def _discard_damaged_results(out: Path, cases: list[dict]) -> None:
+    """A summary.json or error.json that does not parse (damaged after the fact: they are written
+    atomically) is no result: removed, so that its case runs again."""
+    for c in cases:
+        for name in ("summary.json", "error.json"):
+            path = Path(out) / "cases" / c["id"] / name
+            if path.exists() and not isinstance(_read_json(path), dict):
+                path.unlink()
+
+
+@contextmanager
+def sweep_lock(out: Path):
+    """Hold the sweep folder for this process. flock is released by the OS when the holder dies,
+    so a killed sweep never blocks its resume; a second live sweep is refused by name and PID."""
+    import fcntl
+
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise FolderError(f"--out {out}: is a file, not a folder. Fix: name a new folder")
+    created = not out.exists()
+    new_lock = not (out / LOCK_FILE).exists()
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        fd = os.open(out / LOCK_FILE, os.O_RDWR | os.O_CREAT, 0o644)
+    except OSError as err:
+        raise FolderError(
+            f"--out {out}: cannot be created or written ({err.strerror}). Fix: name a folder you can write to"
+        ) from None
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.pread(fd, 200, 0).decode(errors="replace").strip() or "another process"
+            raise FolderError(
+                f"--out {out} is in use by a running sweep ({holder}). Fix: wait for it to finish, "
+                "or stop it (its finished cases are kept) and repeat the command"
+            ) from None
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, f"pid {os.getpid()}, started {time.strftime('%Y-%m-%d %H:%M:%S')}\n".encode(), 0)
+        try:
+            yield
+        except BaseException:
+            # a sweep that stopped before writing its definition leaves nothing behind: not its
+            # folder, nor its lock file in a folder that was refused
+            if not (out / SWEEP_FILE).exists():
+                if created:
+                    shutil.rmtree(out, ignore_errors=True)
+                elif new_lock:
+                    (out / LOCK_FILE).unlink(missing_ok=True)
+            raise
+    finally:
+        os.close(fd)
+
+
+def event(out: Path, text: str) -> None:
+    """One line of the sweep's events log: who started and finished which case (a single small
+    O_APPEND write, so lines of concurrent workers never interleave)."""
+    line = f"{time.strftime('%Y-%m-%d %H:%M:%S')} pid {os.getpid()} {text}\n".encode()
+    fd = os.open(Path(out) / EVENTS_FILE, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
+    try:
+        os.write(fd, line)
+    finally:
+        os.close(fd)
+
+
+def case_status(out: Path, cid: str) -> str:
+    folder = Path(out) / "cases" / cid
+    if (folder / "summary.json").exists():
+        return "done"
+    if (folder / "error.json").exists():
+        return "failed"
+    return "pending"
+
+
+def collect(out: Path) -> list[dict]:
+    """One row per case: its swept settings, status and results."""
+    out = Path(out)
+    meta = read_sweep_file(out)
+    axes = list(meta["definition"]["axes"])
+    rows = []
+    for case in meta["cases"]:
+        row = {"case_id": case["id"], **{k: case["settings"].get(k) for k in axes}}
+        folder = out / "cases" / case["id"]
+        status = case_status(out, case["id"])
+        data = (
+            _read_json(folder / ("summary.json" if status == "done" else "error.json")) if status != "pending" else {}
+        )
+        if not isinstance(data, dict):  # damaged since: no result
+            status, data = "pending", {}
+        row["status"] = status
+        row.update(csv_values(data))
+        row["error"] = data.get("error", "")
+        rows.append(row)
+    return rows
+
+
+def write_results(out: Path) -> list[dict]:
+    rows = collect(out)
+    write_csv_atomic(Path(out) / "results.csv", rows)
+    return rows
+
+
+def check_results_file(folder: Path) -> str:
+    """Before a report: results.csv must be a complete table. A damaged one is rebuilt from the
+    case folders (the results proper) when the folder is a sweep's; returns a note saying so."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise FolderError(f"{folder}: is not a folder. Fix: give a sweep's results folder (its --out)")
+    path = folder / "results.csv"
+    problem = _csv_problem(path) if path.exists() else None
+    if problem is None:
+        return ""
+    if not (folder / SWEEP_FILE).exists():
+        raise FolderError(
+            f"{path}: {problem}, and {folder} holds no {SWEEP_FILE} to rebuild it from. "
+            "Fix: rerun the sweep's command, which rewrites results.csv"
+        )
+    read_sweep_file(folder)
+    write_results(folder)
+    return f"{path} was damaged ({problem}); rebuilt it from the case folders"
+
+
+def _csv_problem(path: Path) -> str | None:
+    import csv
+
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError:
+        return "it is not UTF-8 text"
+    try:
+        table = list(csv.reader(text.splitlines()))
+    except csv.Error as err:
+        return f"it does not parse as CSV ({err})"
+    if not table or not {"case_id", "status"} <= set(table[0]):
+        return "it has no header with case_id and status"
+    header = table[0]
+    missing = [k for k in CSV_COLUMNS if k not in header]
+    if missing:
+        return f"it lacks the column(s) {', '.join(missing)}"
+    for number, row in enumerate(table[1:], start=2):
+        if len(row) != len(header):
+            return f"line {number} has {len(row)} fields, the header {len(header)}"
+        record = dict(zip(header, row))
+        if record["status"] not in ("done", "failed", "pending"):
+            return f"line {number} has the status {record['status']!r}"
+        for key in NUMBER_COLUMNS:
+            value = record[key]
+            if value not in ("", "None"):
+                try:
+                    float(value)
+                except ValueError:
+                    return f"line {number}: {key} {value!r} is not a number"
+    return None
