@@ -129,3 +129,51 @@ def test_load_sweep_sorts_by_the_swept_settings(tmp_path):
 def test_load_sweep_of_a_folder_without_results(tmp_path):
     with pytest.raises(efgcut.EfgcutError, match="efgcut sweep --out"):
         efgcut.load_sweep(tmp_path)
+
+
+def test_the_results_reference_is_up_to_date():
+    from pathlib import Path
+
+    from efgcut.cutting.results import markdown
+
+    path = Path(__file__).resolve().parents[1] / "docs" / "results.md"
+    assert path.read_text() == markdown(), (
+        "docs/results.md is stale: run `python -m efgcut.results_doc > docs/results.md`"
+    )
+
+
+def test_every_result_field_is_in_summary_json_results_csv_the_api_and_the_docs(result, tmp_path):
+    from efgcut.cutting.results import CSV_COLUMNS, RESULT_FIELDS, markdown
+
+    folder = result.save(tmp_path / "run", vtk=False, figures=False)
+    summary = json.loads((folder / "summary.json").read_text())
+    run = efgcut.load_run(folder)
+    docs = markdown()
+    for f in RESULT_FIELDS:
+        assert f"`{f.name}`" in docs
+        if f.in_summary:
+            assert f.name in summary
+        if f.attr:
+            assert getattr(run, f.attr) == f.from_summary(summary), f.name
+            assert getattr(efgcut.SavedRun, f.attr).__doc__.startswith(f.meaning), f.name
+    assert "contact_share" in CSV_COLUMNS and result.contact_share is None  # a single chip
+
+
+def test_contact_share_of_consecutive_chips_reaches_every_output(tmp_path):
+    """The quantity added through the schema alone: summary.json, results.csv, the API, the docs."""
+    from efgcut.cutting.results import markdown
+    from efgcut.studies import Sweep
+    from efgcut.studies.sweep import prepare_store, sweep_lock, write_results
+
+    settings = {"nodes": 1200, "fibre_angle_deg": 45.0, "chips": 2}
+    result = efgcut.simulate(**settings)
+    assert result.n_chips == 2 and 0.0 < result.contact_share <= 1.0
+    out = tmp_path / "sweep"
+    with sweep_lock(out):
+        (case,) = prepare_store(out, Sweep(base={"nodes": 1200, "chips": 2}, axes={"fibre_angle_deg": [45.0]}))
+    folder = result.save(out / "cases" / case["id"], vtk=False, figures=False)
+    assert json.loads((folder / "summary.json").read_text())["contact_share"] == result.contact_share
+    assert efgcut.load_run(folder).contact_share == result.contact_share
+    write_results(out)
+    assert efgcut.load_sweep(out)["contact_share"].tolist() == [pytest.approx(result.contact_share)]
+    assert "| `contact_share` |" in markdown()

@@ -11,6 +11,7 @@ import random
 import matplotlib.pyplot as plt
 import pytest
 
+from efgcut.cutting.results import CSV_COLUMNS
 from efgcut.studies.report import (
     build_report,
     convergence_plot,
@@ -22,7 +23,6 @@ from efgcut.studies.report import (
     swept_axes,
     tables,
 )
-from efgcut.cutting.results import CSV_COLUMNS
 
 RESULT_COLUMNS = ["status", *CSV_COLUMNS, "error"]
 WEIGHT_OFFSET = {"cubic": 0.0, "quartic": 0.5}

@@ -3,7 +3,7 @@
 From `RESULT_FIELDS` alone come summary.json's result keys (`summary`), the columns of a sweep's
 results.csv (`CSV_COLUMNS`, and which of them are numbers: `NUMBER_COLUMNS`), the attributes of
 `efgcut.CuttingResult` and `efgcut.SavedRun` (`add_result_attributes`) and docs/results.md
-(`markdown`; `python -m efgcut.cutting.results > docs/results.md`). A new output is one entry here.
+(`markdown`; `python -m efgcut.results_doc > docs/results.md`). A new output is one entry here.
 
 A field's `get` is either a function of the `SimulationResult` (the value is then a key of
 summary.json) or a dotted path into summary.json (a value the summary holds elsewhere: in its run
@@ -12,7 +12,6 @@ block, or nested), which results.csv and the API read from there.
 
 from __future__ import annotations
 
-import sys
 from collections.abc import Callable
 from dataclasses import dataclass
 from enum import Enum
@@ -311,7 +310,7 @@ HEADER = """# Results
 Every quantity a run reports: its key in summary.json (and column of a sweep's results.csv), unit
 and meaning. Forces are {force_units}.
 
-Generated from `efgcut.cutting.results.RESULT_FIELDS` by `python -m efgcut.cutting.results >
+Generated from `efgcut.cutting.results.RESULT_FIELDS` by `python -m efgcut.results_doc >
 docs/results.md`; a test checks that this file is up to date.
 
 ## Results
@@ -342,7 +341,3 @@ def markdown() -> str:
     for name, unit, meaning in RUN_BLOCK:
         lines.append(f"| `{name}` | {unit} | {meaning} |\n")
     return "".join(lines)
-
-
-if __name__ == "__main__":
-    sys.stdout.write(markdown())
