@@ -14,6 +14,7 @@ from ..assembly import strains, stresses
 from ..assembly.region import vector_operator
 from ..cutting.chips import active_nodes
 from ..material import LONGITUDINAL, SEPARATION, SHEAR, TRANSVERSE
+from ..postprocess import FieldRecovery
 from .atomic import write_text_atomic
 
 
@@ -61,11 +62,7 @@ class VtkWriter:
         self.folder = Path(folder)
         self.model = model
         region = model.region
-        sf = region.shape_functions(region.nodes, derivatives=True)
-        from ..assembly.region import strain_operator
-
-        self._node_disp = vector_operator(sf.sparse("phi"))
-        self._node_strain = strain_operator(sf.sparse("dphi_dx"), sf.sparse("dphi_dy"))
+        self._at_nodes = FieldRecovery(region, region.nodes)
         self._ip_disp = vector_operator(region.phi)
         from scipy.spatial import cKDTree
 
@@ -75,13 +72,10 @@ class VtkWriter:
     def write(self, index: int, state) -> None:
         m = self.model
         region = m.region
-        self.folder / "vtk"
         modes = state.modes
         D_ip = m.failure.point_stiffness(state.damage)
-        D_nodes = D_ip[self._node_ip]
-        u_nodes = (self._node_disp @ state.u).reshape(-1, 2)
-        eps_nodes = (self._node_strain @ state.u).reshape(-1, 3)
-        sig_nodes = stresses(D_nodes, eps_nodes)
+        at_nodes = self._at_nodes(state.u, D_ip[self._node_ip])
+        u_nodes, sig_nodes = at_nodes.displacement, at_nodes.stress
         # removed chips are gone: their integration points, and the nodes that hold nothing else
         removed = state.damage.removed
         keep_ip = np.ones(region.n_points, bool) if removed is None else ~removed

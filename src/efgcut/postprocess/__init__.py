@@ -1,5 +1,5 @@
 """Post-processing: fields at points from the nodal parameters."""
 
-from .recovery import FieldValues, displacements, nodal_displacements, recover
+from .recovery import FieldRecovery, FieldValues, displacements, nodal_displacements, recover
 
-__all__ = ["FieldValues", "displacements", "nodal_displacements", "recover"]
+__all__ = ["FieldRecovery", "FieldValues", "displacements", "nodal_displacements", "recover"]

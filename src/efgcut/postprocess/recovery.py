@@ -27,13 +27,28 @@ def displacements(region: Region, u: np.ndarray, points: np.ndarray) -> np.ndarr
     return (vector_operator(sf.sparse()) @ u).reshape(-1, 2)
 
 
+class FieldRecovery:
+    """u^h, its strain and stress at fixed points for any number of solutions: the MLS shape
+    functions and their derivatives at the points are evaluated once (a run's snapshots share
+    them)."""
+
+    def __init__(self, region: Region, points: np.ndarray):
+        sf = region.shape_functions(points, derivatives=True)
+        self.points = np.asarray(points, float)
+        self._disp = vector_operator(sf.sparse("phi"))
+        self._strain = strain_operator(sf.sparse("dphi_dx"), sf.sparse("dphi_dy"))
+
+    def __call__(self, u: np.ndarray, D: np.ndarray | None = None) -> FieldValues:
+        """The fields of solution u; with D (3x3 or (n,3,3)) also the stress."""
+        disp = (self._disp @ u).reshape(-1, 2)
+        eps = (self._strain @ u).reshape(-1, 3)
+        sig = None if D is None else np.einsum("...ij,...j->...i", D, eps)
+        return FieldValues(points=self.points, displacement=disp, strain=eps, stress=sig)
+
+
 def recover(region: Region, u: np.ndarray, points: np.ndarray, D: np.ndarray | None = None) -> FieldValues:
     """u^h, its strain (from the MLS derivatives at the points) and, given D (3x3 or (n,3,3)), stress."""
-    sf = region.shape_functions(points, derivatives=True)
-    disp = (vector_operator(sf.sparse("phi")) @ u).reshape(-1, 2)
-    eps = (strain_operator(sf.sparse("dphi_dx"), sf.sparse("dphi_dy")) @ u).reshape(-1, 3)
-    sig = None if D is None else np.einsum("...ij,...j->...i", D, eps)
-    return FieldValues(points=np.asarray(points, float), displacement=disp, strain=eps, stress=sig)
+    return FieldRecovery(region, points)(u, D)
 
 
 def nodal_displacements(region: Region, u: np.ndarray) -> np.ndarray:
