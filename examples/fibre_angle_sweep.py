@@ -2,7 +2,7 @@
 again and finished cases are kept), read back with `efgcut.load_sweep` and plotted next to the
 forces Kahwash, Shyha and Maheri state in the text of their paper.
 
-    python examples/fibre_angle_sweep.py   # 4,000 nodes per case, about half a minute on 2 cores
+    python examples/fibre_angle_sweep.py   # 4,000 nodes per case (times: docs/benchmarks.md)
     EFGCUT_EXAMPLE_NODES=1200 python examples/fibre_angle_sweep.py
 """
 
@@ -21,7 +21,7 @@ from efgcut.studies.report import paper_reference  # noqa: E402
 def main() -> None:
     nodes = int(os.environ.get("EFGCUT_EXAMPLE_NODES", "4000"))
     rake = 5.0
-    # theta 0 is left out: its shear failure spreads through hundreds of re-equilibrations, ~20 x slower.
+    # theta 0 is left out: its shear failure spreads through hundreds of re-equilibrations (docs/benchmarks.md).
     thetas = [15.0, 30.0, 45.0, 60.0, 75.0, 90.0]
     sweep = Sweep(base={"rake_deg": rake, "nodes": nodes}, axes={"fibre_angle_deg": thetas})
     folder = f"sweeps/example-fibre-angle-{nodes}"

@@ -1,7 +1,7 @@
 """One cut: rake 5 deg, fibres at 45 deg. Prints the forces, the force history, and writes the
 files `efgcut run` writes (summary.json, history.csv, ParaView snapshots, figures).
 
-    python examples/one_case.py            # the default cloud, 9,288 nodes: a few seconds
+    python examples/one_case.py            # the default cloud, 9,288 nodes (times: docs/benchmarks.md)
     EFGCUT_EXAMPLE_NODES=2000 python examples/one_case.py
 """
 
