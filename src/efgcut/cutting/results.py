@@ -37,7 +37,8 @@ class ResultField:
     name: its key in summary.json (or the results.csv column of a value read through a path);
     get: SimulationResult -> value, or a dotted path into summary.json; csv: a results.csv column;
     number: a column that must read as a number where it is filled in; attribute: its name on
-    CuttingResult and SavedRun ("" for none; default the name)."""
+    CuttingResult and SavedRun ("" for none; default the name); label: its heading in a report's
+    table."""
 
     name: str
     unit: str
@@ -46,6 +47,7 @@ class ResultField:
     csv: bool = False
     number: bool = False
     attribute: str | None = None
+    label: str = ""
 
     @property
     def in_summary(self) -> bool:
@@ -109,6 +111,7 @@ RESULT_FIELDS: tuple[ResultField, ...] = (
         lambda r: r.cutting_force,
         csv=True,
         number=True,
+        label="Fc at chip",
     ),
     ResultField(
         "thrust_force",
@@ -117,6 +120,7 @@ RESULT_FIELDS: tuple[ResultField, ...] = (
         lambda r: r.thrust_force,
         csv=True,
         number=True,
+        label="Ft at chip",
     ),
     ResultField(
         "peak_cutting_force",
@@ -125,6 +129,7 @@ RESULT_FIELDS: tuple[ResultField, ...] = (
         lambda r: r.peak_cutting_force,
         csv=True,
         number=True,
+        label="peak Fc",
     ),
     ResultField(
         "peak_thrust_force",
@@ -133,6 +138,7 @@ RESULT_FIELDS: tuple[ResultField, ...] = (
         lambda r: r.peak_thrust_force,
         csv=True,
         number=True,
+        label="peak Ft",
     ),
     ResultField("force_units", "-", "the unit and sign convention of every force", lambda r: FORCE_UNITS, attribute=""),
     ResultField(
@@ -153,7 +159,7 @@ RESULT_FIELDS: tuple[ResultField, ...] = (
     ResultField("n_nodes", "-", "nodes of the cloud", "n_nodes", csv=True),
     ResultField("n_increments", "-", "converged increments", "n_increments", csv=True),
     ResultField("wall_time_s", "s", "set-up, solution and output time of the run", "wall_time_s", csv=True),
-    ResultField("n_chips", "-", "chips cut", lambda r: len(r.chips), csv=True),
+    ResultField("n_chips", "-", "chips cut", lambda r: len(r.chips), csv=True, label="chips"),
     ResultField(
         "chips",
         "-",
@@ -169,6 +175,7 @@ RESULT_FIELDS: tuple[ResultField, ...] = (
         _steady("mean_cutting_force"),
         csv=True,
         number=True,
+        label="mean Fc",
     ),
     ResultField(
         "mean_thrust_force",
@@ -177,6 +184,7 @@ RESULT_FIELDS: tuple[ResultField, ...] = (
         _steady("mean_thrust_force"),
         csv=True,
         number=True,
+        label="mean Ft",
     ),
     ResultField(
         "rms_cutting_force",
@@ -185,6 +193,7 @@ RESULT_FIELDS: tuple[ResultField, ...] = (
         _steady("rms_cutting_force"),
         csv=True,
         number=True,
+        label="RMS Fc",
     ),
     ResultField(
         "rms_thrust_force",
@@ -193,6 +202,7 @@ RESULT_FIELDS: tuple[ResultField, ...] = (
         _steady("rms_thrust_force"),
         csv=True,
         number=True,
+        label="RMS Ft",
     ),
     ResultField(
         "steady_advance_mm",

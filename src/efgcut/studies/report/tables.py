@@ -2,15 +2,17 @@
 
 from __future__ import annotations
 
-from ...cutting.results import STEADY_KEYS
+from ...cutting.results import FIELDS, STEADY_KEYS
 from .rows import order_key, rake_of, theta_of, with_defaults
 
+#: The forces a table shows per case, in its columns' order (N/mm).
+FORCE_KEYS = ("peak_cutting_force", "peak_thrust_force", "cutting_force", "thrust_force")
 #: The columns of `tables`.
-HEAD = ["theta (deg)", "case", "peak Fc", "peak Ft", "Fc at chip", "Ft at chip", "paper's Fc", "diff %"]
+HEAD = ["theta (deg)", "case", *(FIELDS[k].label for k in FORCE_KEYS), "paper's Fc", "diff %"]
 
 
 #: The columns `tables` adds for a sweep with mean forces (the results of STEADY_KEYS after the chips).
-STEADY_HEAD = ["chips", "mean Fc", "mean Ft", "RMS Fc", "RMS Ft"]
+STEADY_HEAD = [FIELDS[k].label for k in ("n_chips", *STEADY_KEYS)]
 
 
 def _cell(key, value) -> str:
@@ -49,10 +51,7 @@ def tables(rows, ref, axes=("d_max", "weight", "nodes"), steady=False) -> list[t
                 [
                     f"{t:g}",
                     extra,
-                    f"{fc:.2f}",
-                    f"{r['peak_thrust_force']:.2f}",
-                    f"{r['cutting_force']:.2f}",
-                    f"{r['thrust_force']:.2f}",
+                    *(f"{r[k]:.2f}" for k in FORCE_KEYS),
                     f"{reference:g}" if reference else "",
                     diff,
                 ]
