@@ -80,9 +80,9 @@ def _steady(key: str) -> Callable[[SimulationResult], Any]:
 
 
 def contact_share(result: SimulationResult) -> float | None:
-    """The fraction of the advance after the first chip during which any contact point is active
-    (an increment counts by its length, active when its converged state has contact); None for a
-    single chip, over the advance the mean forces cover."""
+    """The fraction of the advance after the first chip during which any contact point is active:
+    over the advance the mean forces cover (steady_advance_mm), each increment counted by its
+    length when its converged state has contact. None for a single chip."""
     if not result.steady:
         return None
     lo, hi = result.steady["from_mm"], result.steady["to_mm"]

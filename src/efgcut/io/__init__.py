@@ -1,4 +1,4 @@
-"""Input and output: atomic files, ParaView collections, figures, run folders."""
+"""Input and output: atomic files, ParaView collections, figures, the files of a run."""
 
 from .atomic import write_bytes_atomic, write_csv_atomic, write_json_atomic, write_text_atomic
 

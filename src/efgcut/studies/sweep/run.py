@@ -8,6 +8,7 @@ import time
 import traceback
 from pathlib import Path
 
+from ...cutting.results import csv_values
 from ...errors import EfgcutError
 from ...io.atomic import remove_stale_temporaries, write_json_atomic
 from ..grid import Sweep
@@ -38,8 +39,7 @@ def expected_cost(settings: dict) -> float:
 def run_one(settings: dict, folder: str, vtk: bool = False) -> dict:
     """Run one case into folder (in a worker process); never raises for a case's own failure."""
     from ...cutting.config import make_case
-    from ...cutting.results import csv_values
-    from ...runner import run_case
+    from ...runner import run_case  # deferred: the CLI reads the store without matplotlib and the model
 
     folder = Path(folder)
     out, cid = folder.parent.parent, folder.name
