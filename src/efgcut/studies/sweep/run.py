@@ -39,7 +39,7 @@ def expected_cost(settings: dict) -> float:
 def run_one(settings: dict, folder: str, vtk: bool = False) -> dict:
     """Run one case into folder (in a worker process); never raises for a case's own failure."""
     from ...cutting.config import make_case
-    from ...runner import run_case  # deferred: the CLI reads the store without matplotlib and the model
+    from ...runner import run_case  # deferred: reading a store need not import the model and the solvers
 
     folder = Path(folder)
     out, cid = folder.parent.parent, folder.name
