@@ -121,20 +121,10 @@ class VtkWriter:
         self.write_collection()
 
     def _damage_fields(self, state) -> dict:
-        """The progressive model's damage variables (0..1) per mode at every integration point;
-        nothing for the models with instant degradation."""
-        damage = state.damage.damage
-        points = getattr(self.model.failure, "points", None)
-        if damage is None or points is None:
-            return {}
-        from ..material.damage import MODE_LABELS
-
-        out = {}
-        for k, label in enumerate(MODE_LABELS):
-            field = np.zeros(self.model.region.n_points)
-            field[points] = damage[:, k]
-            out["damage_" + label.replace(" ", "_").replace("-", "_")] = field
-        return out
+        """The failure model's damage variables (0..1) per mode at every integration point (the
+        progressive model's; nothing for the models with instant degradation)."""
+        fields = self.model.failure.damage_fields(state.damage)
+        return {"damage_" + label.replace(" ", "_").replace("-", "_"): f for label, f in fields.items()}
 
     def write_collection(self) -> None:
         lines = ['<?xml version="1.0"?>', '<VTKFile type="Collection" version="0.1">', "  <Collection>"]

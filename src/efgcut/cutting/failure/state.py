@@ -72,8 +72,6 @@ class InstantState(_WithChips):
     plane_failed: np.ndarray
     onset: bool
     chips: ChipMasks = field(default_factory=ChipMasks)
-    #: instant degradation carries no damage variables (io/vtk.py reads this; see damage_fields)
-    damage = None
 
 
 @dataclass(frozen=True)

@@ -24,13 +24,11 @@ def expected_cost(settings: dict) -> float:
     shear cascades of re-equilibrations; each chip after the first costs about as much again (it
     forms in broken material: fewer re-equilibrations, more contact changes). The factors are
     measured: docs/benchmarks.md, "Studies and output"."""
-    from ...cutting.config import CuttingCase
+    from ...cutting.config import CuttingCase, theta_cost_factor
 
     defaults = CuttingCase.model_fields
     nodes = float(settings.get("nodes", defaults["nodes"].default))
-    theta = abs(float(settings.get("fibre_angle_deg", defaults["fibre_angle_deg"].default))) % 180.0
-    theta = min(theta, 180.0 - theta)
-    cascade = 20.0 if theta < 7.5 else 2.0 if theta < 22.5 else 1.0
+    cascade = theta_cost_factor(settings.get("fibre_angle_deg", defaults["fibre_angle_deg"].default))
     chips = settings.get("chips")
     extra = (min(int(chips), 20) - 1) if chips else (5 if settings.get("cut_length_mm") else 0)
     return cascade * (nodes / 9288.0) ** 1.1 * (1 + extra)
