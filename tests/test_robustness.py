@@ -19,7 +19,8 @@ from typing import get_origin
 import pytest
 
 from efgcut import cli as efgcut_cli
-from efgcut.cutting.config import CuttingCase, allowed_range, check_resources, derived_table, estimate, make_case
+from efgcut.cutting.config import CuttingCase, allowed_range, derived_table, make_case
+from efgcut.cutting.resources import check_resources, estimate
 from efgcut.errors import (
     EfgcutError,
     FolderError,
@@ -277,7 +278,7 @@ def test_the_memory_estimate_follows_a_measured_run(tmp_path):
     if not Path("/proc/self/status").exists():
         pytest.skip("VmHWM is Linux's")
     code = (
-        "import json; from efgcut.cutting.config import make_case, estimate; "
+        "import json; from efgcut.cutting.config import make_case; from efgcut.cutting.resources import estimate; "
         "from efgcut.cutting.model import build_model; from efgcut.cutting.simulation import simulate; "
         "c = make_case(nodes=1200, max_advance_mm=0.01); simulate(build_model(c)); "
         "hwm = [l for l in open('/proc/self/status') if l.startswith('VmHWM:')][0]; "

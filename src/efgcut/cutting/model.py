@@ -23,9 +23,10 @@ from ..discretisation import polygon_areas
 from ..material import OrthotropicMaterial, RotatedMaterial
 from ..solver import FixedPattern
 from ..solver.threads import with_serial_openblas
-from .config import CuttingCase, check_resources
+from .config import CuttingCase
 from .failure import CuttingZone, FailureModel, build_cutting_zone, build_failure
 from .geometry import Workpiece, build_workpiece
+from .resources import check_resources
 from .tool import RigidTool
 
 MIN_SUPPORT_SPACINGS = 1.05

@@ -10,7 +10,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import get_origin
 
-from ..cutting.config import LIMIT_SETTINGS, OPTION_NAMES, CuttingCase, check_resources, make_case
+from ..cutting.config import LIMIT_SETTINGS, OPTION_NAMES, CuttingCase, make_case
+from ..cutting.resources import check_resources
 from ..errors import EfgcutError
 
 #: Most cases a sweep may have unless told otherwise (`--max-cases`): a factorial is counted before

@@ -6,7 +6,7 @@ unit and an allowed range, declared on the field itself (`Field(ge=, gt=, le=, l
 the ranges and `allow_inf_nan=False` rejects NaN and inf in every float, tuple items included, so
 a new field with a declared range is checked without more code. Constructing a case reads nothing
 of the host and builds nothing: whether it fits the machine is `check_resources`
-(`config.resources`), called once before a build. Settings left unset resolve in `derived`.
+(`efgcut.cutting.resources`), called once before a build. Settings left unset resolve in `derived`.
 """
 
 from __future__ import annotations

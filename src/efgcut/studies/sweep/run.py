@@ -24,7 +24,8 @@ def expected_cost(settings: dict) -> float:
     shear cascades of re-equilibrations; each chip after the first costs about as much again (it
     forms in broken material: fewer re-equilibrations, more contact changes). The factors are
     measured: docs/benchmarks.md, "Studies and output"."""
-    from ...cutting.config import CuttingCase, theta_cost_factor
+    from ...cutting.config import CuttingCase
+    from ...cutting.resources import theta_cost_factor
 
     defaults = CuttingCase.model_fields
     nodes = float(settings.get("nodes", defaults["nodes"].default))

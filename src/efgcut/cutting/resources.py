@@ -15,10 +15,10 @@ import math
 import os
 from pathlib import Path
 
-from ...errors import ResourceError
-from .. import geometry
-from .case import CuttingCase, fine_zone_cells
-from .metadata import OPTION_NAMES
+from ..errors import ResourceError
+from . import geometry
+from .config import OPTION_NAMES, CuttingCase
+from .config.case import fine_zone_cells
 
 BASE_MB, MB_PER_NODE, MB_PER_POINT = 100.0, 0.0152, 0.0033
 SECONDS_AT_DEFAULT, DEFAULT_NODES = 2.4, 9356
