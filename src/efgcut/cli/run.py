@@ -1,0 +1,112 @@
+"""`efgcut run`: one cutting case from its settings to its folder."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+from ..errors import FolderError
+from .options import key_value, out_path, with_case_options
+from .output import console, say
+
+#: How a cut ended (SimulationResult.stop_reason), in words.
+STOP_REASONS = {
+    "chips": "the chips asked for",
+    "max_advance": "a chip not completing within max_advance_mm",
+    "cut_length": "cut_length_mm",
+    "fine_zone": "the end of the fine zone (raise fine_ahead_mm to cut further)",
+    "no_convergence": "an increment that did not converge (see run.log)",
+}
+
+
+def describe_stop(reason) -> str:
+    """A stop reason in words: the CLI's only reading of STOP_REASONS."""
+    return STOP_REASONS[reason]
+
+
+@with_case_options(as_list=False)
+def run(
+    case_options: dict,
+    set_: list[str] | None = typer.Option(
+        None,
+        "--set",
+        help="Any setting as KEY=VALUE (repeatable; a table setting as KEY=V1,V2,...). See `efgcut settings`.",
+    ),
+    config: Path | None = typer.Option(None, "--config", help="TOML file with any settings (see docs/settings.md)."),
+    out: str | None = typer.Option(None, "--out", help="Output folder (default a new folder under ./runs)."),
+    vtk: bool = typer.Option(True, "--vtk/--no-vtk", help="Write the ParaView collection."),
+    quiet: bool = typer.Option(False, "--quiet", help="No progress bar."),
+) -> None:
+    """Simulate orthogonal cutting until the first chip is complete (or --chips / --cut-length
+    consecutive chips); print Fc and Ft."""
+    from ..cutting.config import make_case
+    from ..cutting.run import check_run_folder, default_run_folder, run_case
+
+    folder = out_path(out)
+    case = make_case(**run_settings(config, set_ or [], case_options))
+    folder = folder or default_run_folder(case)
+    sweep_root = sweep_folder_above(folder)
+    if sweep_root is not None:
+        raise FolderError(
+            f"--out {folder}: is inside the sweep folder {sweep_root}, whose case folders the sweep "
+            "manages. Fix: name a folder outside it"
+        )
+    check_run_folder(folder)
+    result, data = run_case(case, folder, show_progress=not quiet, vtk=vtk)
+    _print_result(case, result, data)
+    say(f"results in {folder}")
+
+
+def run_settings(config: Path | None, set_: list[str], case_options: dict) -> dict:
+    """The settings of a run: the --config file, then each --set, then the named options."""
+    from ..cutting.config import load_config
+    from ..studies.grid import parse_setting
+
+    settings = load_config(config) if config else {}
+    for item in set_:
+        key, value = key_value(item, "KEY=VALUE")
+        key, parsed = parse_setting(key, value)
+        settings[key] = parsed
+    settings.update(case_options)
+    return settings
+
+
+def sweep_folder_above(folder: Path) -> Path | None:
+    from ..studies.sweep import SWEEP_FILE
+
+    for parent in (folder, *folder.resolve().parents):
+        if (parent / SWEEP_FILE).is_file():
+            return parent
+    return None
+
+
+def _print_result(case, result, data: dict) -> None:
+    state = "chip complete" if result.chip_complete else "NO chip by max_advance_mm"
+    if case.multi_chip:
+        state = f"{len(result.chips)} chip(s), cut ended by {describe_stop(result.stop_reason)}"
+    console.print(
+        f"[bold]{state}[/] at tool advance {result.final.advance * 1000:.2f} µm, "
+        f"{data['n_nodes']} nodes, {data['n_increments']} increments, {data['wall_time_s']:.1f} s"
+    )
+    label = "first chip: " if case.multi_chip and result.chip_complete else ""
+    console.print(
+        f"{label}cutting force Fc = [bold]{result.cutting_force:.2f}[/] N/mm   "
+        f"thrust force Ft = [bold]{result.thrust_force:.2f}[/] N/mm"
+        f"   (peaks {result.peak_cutting_force:.2f} / {result.peak_thrust_force:.2f})"
+    )
+    if result.stop_message:
+        console.print(f"[yellow]the cut ended early:[/] {result.stop_message}")
+    if result.steady:
+        s = result.steady
+        console.print(
+            f"after the first chip ({s['from_mm'] * 1000:.1f}-{s['to_mm'] * 1000:.1f} µm): mean Fc = "
+            f"[bold]{s['mean_cutting_force']:.2f}[/] N/mm, mean Ft = [bold]{s['mean_thrust_force']:.2f}[/] N/mm "
+            f"(RMS {s['rms_cutting_force']:.2f} / {s['rms_thrust_force']:.2f})"
+        )
+    deep = data["subsurface_damage_depth_mm"]["any"]
+    if deep["max_mm"] > 0:
+        console.print(
+            f"damage below the machined surface: {deep['max_mm'] * 1000:.0f} µm deep at most, "
+            f"{deep['mean_mm'] * 1000:.0f} µm on average"
+        )
