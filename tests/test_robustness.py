@@ -218,10 +218,10 @@ def test_the_memory_estimate_follows_a_measured_run(tmp_path):
     # peak RSS of this process's own address space (VmHWM): ru_maxrss would include the parent's
     # (the pytest process) from before the exec
     code = (
-        "import json; from efgcut.bench import _peak_mb; from efgcut.cutting.config import make_case, estimate; "
+        "import json; from efgcut.bench import peak_mb; from efgcut.cutting.config import make_case, estimate; "
         "from efgcut.cutting.model import build_model; from efgcut.cutting.simulation import simulate; "
         "c = make_case(nodes=1200, max_advance_mm=0.01); simulate(build_model(c)); "
-        "print(json.dumps([_peak_mb(), estimate(c)['memory_mb']]))"
+        "print(json.dumps([peak_mb(), estimate(c)['memory_mb']]))"
     )
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     measured, estimated = json.loads(res.stdout.strip().splitlines()[-1])

@@ -8,7 +8,9 @@ per node spacing, the bottom edge clamped and the top edge loaded.
 from __future__ import annotations
 
 import multiprocessing as mp
+import queue as queues
 import resource
+import signal
 import tempfile
 import time
 from pathlib import Path
@@ -41,7 +43,7 @@ def check_backends(text: str) -> tuple[str, ...]:
     return names
 
 
-def _peak_mb() -> float:
+def peak_mb() -> float:
     """Peak resident memory of this process (MB). VmHWM where Linux has it: it belongs to this
     address space, whereas ru_maxrss also counts the parent's memory before the exec of a child."""
     try:
@@ -92,7 +94,7 @@ def bench_case(
         "region_total_s": t_region,
         "stiffness_s": t_stiff,
         "boundary_conditions_s": t_bc,
-        "setup_peak_memory_mb": _peak_mb(),
+        "setup_peak_memory_mb": peak_mb(),
         "solve_s": {},
     }
     reference = None
@@ -104,7 +106,7 @@ def bench_case(
         out["solve_s"][name] = time.perf_counter() - t
         if reference is None:
             reference = x
-            out["peak_memory_mb"] = _peak_mb()
+            out["peak_memory_mb"] = peak_mb()
         else:
             out.setdefault("max_relative_difference", {})[name] = float(
                 np.abs(x - reference).max() / np.abs(reference).max()
@@ -112,21 +114,54 @@ def bench_case(
     return out
 
 
-def _child(queue, args, kwargs):
+def _child(queue, func, args, kwargs):
     try:
-        queue.put(bench_case(*args, **kwargs))
+        queue.put(func(*args, **kwargs))
     except BaseException as err:  # reported in the parent
         queue.put({"error": f"{type(err).__name__}: {err}"})
 
 
-def run_isolated(nx: int, ny: int, **kwargs) -> dict:
+#: How often the parent looks whether a benchmark's process is still alive (s).
+CHILD_POLL_S = 0.5
+
+
+def in_child(func, *args, **kwargs):
+    """func(*args, **kwargs) in a fresh process (its peak memory its own); a failure in it comes
+    back as {"error": message}, and so does a process that dies without an answer (killed, out
+    of memory), rather than a parent waiting for it forever."""
     ctx = mp.get_context("spawn")
     queue = ctx.Queue()
-    proc = ctx.Process(target=_child, args=(queue, (nx, ny), kwargs))
+    # daemon: an interrupted parent does not wait for the benchmark at its exit
+    proc = ctx.Process(target=_child, args=(queue, func, args, kwargs), daemon=True)
     proc.start()
-    result = queue.get()
-    proc.join()
-    return result
+    try:
+        while True:
+            try:
+                return queue.get(timeout=CHILD_POLL_S)
+            except queues.Empty:
+                if not proc.is_alive():
+                    break
+        try:  # an answer sent just before the process ended
+            return queue.get(timeout=CHILD_POLL_S)
+        except queues.Empty:
+            return {"error": _died(proc.exitcode)}
+    finally:
+        if proc.is_alive():
+            proc.terminate()
+        proc.join()
+
+
+def _died(exitcode: int | None) -> str:
+    if exitcode is not None and exitcode < 0:
+        name = signal.Signals(-exitcode).name
+        how = f"was killed by {name}" + (" (often: out of memory)" if name == "SIGKILL" else "")
+    else:
+        how = f"exited with status {exitcode}"
+    return f"the benchmark's process {how} before it reported. Fix: benchmark fewer nodes, or check the free memory"
+
+
+def run_isolated(nx: int, ny: int, **kwargs) -> dict:
+    return in_child(bench_case, nx, ny, **kwargs)
 
 
 def run_ladder(sizes=tuple(LADDER), **kwargs) -> list[dict]:
@@ -144,8 +179,6 @@ def bench_cutting(settings: dict | None = None, reference: bool = True) -> dict:
     from .cutting.config import make_case
     from .cutting.model import build_model
     from .cutting.simulation import simulate
-    from .io.results import write_run
-    from .solver import factorize
 
     case = make_case(**(settings or {}))
     t0 = time.perf_counter()
@@ -153,20 +186,9 @@ def bench_cutting(settings: dict | None = None, reference: bool = True) -> dict:
     t_setup = time.perf_counter() - t0
     result = simulate(model)
     wall = time.perf_counter() - t0
-    peak_mb = _peak_mb()  # of set-up and solution, before the output below
-    # what `efgcut run` writes besides: summary, history, ParaView snapshots, figures
-    with tempfile.TemporaryDirectory(prefix="efgcut-bench-") as tmp:
-        t = time.perf_counter()
-        write_run(result, Path(tmp), wall, vtk=True, figures=True)
-        t_output = time.perf_counter() - t
-    # the unit of cost: one factorisation and solve of this case's own initial stiffness
-    b = np.ones(model.region.n_dof)
-    unit = []
-    for _ in range(3):
-        t = time.perf_counter()
-        factorize(model.stiffness_intact, "auto", model.region.symmetric).solve(b)
-        unit.append(time.perf_counter() - t)
-    unit_s = float(np.median(unit))
+    peak = peak_mb()  # of set-up and solution, before the output below
+    t_output = _output_seconds(result, wall)
+    unit_s = _solve_equivalent_seconds(model)
     c = result.counters
     out = {
         "settings": settings or {},
@@ -188,7 +210,7 @@ def bench_cutting(settings: dict | None = None, reference: bool = True) -> dict:
         "wall_with_output_s": wall + t_output,
         "solve_equivalent_s": unit_s,
         "solve_equivalents": wall / unit_s,
-        "peak_memory_mb": peak_mb,
+        "peak_memory_mb": peak,
         "chip_complete": result.chip_complete,
         "cutting_force": result.cutting_force,
         "thrust_force": result.thrust_force,
@@ -196,37 +218,56 @@ def bench_cutting(settings: dict | None = None, reference: bool = True) -> dict:
         "peak_thrust_force": result.peak_thrust_force,
     }
     if reference:
+        out.update(_against_reference(model, result))
+    return out
+
+
+def _output_seconds(result, wall: float) -> float:
+    """Time to write what `efgcut run` writes besides: summary, history, ParaView snapshots, figures."""
+    from .io.results import write_run
+
+    with tempfile.TemporaryDirectory(prefix="efgcut-bench-") as tmp:
         t = time.perf_counter()
-        ref = simulate(model, tangent="direct")
-        out["reference"] = {
+        write_run(result, Path(tmp), wall, vtk=True, figures=True)
+        return time.perf_counter() - t
+
+
+def _solve_equivalent_seconds(model) -> float:
+    """The unit of cost: one factorisation and solve of the case's own initial stiffness (median of 3)."""
+    from .solver import factorize
+
+    b = np.ones(model.region.n_dof)
+    unit = []
+    for _ in range(3):
+        t = time.perf_counter()
+        factorize(model.stiffness_intact, "auto", model.region.symmetric).solve(b)
+        unit.append(time.perf_counter() - t)
+    return float(np.median(unit))
+
+
+def _against_reference(model, result) -> dict:
+    """The plain full-Newton path of the same model: its cost and its forces beside the fast path's."""
+    from .cutting.simulation import simulate
+
+    t = time.perf_counter()
+    ref = simulate(model, tangent="direct")
+    return {
+        "reference": {
             "wall_s": time.perf_counter() - t,
             "factorizations": ref.counters.factorizations,
             "cutting_force": ref.cutting_force,
             "thrust_force": ref.thrust_force,
             "chip_complete": ref.chip_complete,
-        }
-        out["cutting_force_difference_pct"] = 100.0 * (result.cutting_force - ref.cutting_force) / ref.cutting_force
-        out["thrust_force_difference_pct"] = (
+        },
+        "cutting_force_difference_pct": 100.0 * (result.cutting_force - ref.cutting_force) / ref.cutting_force,
+        "thrust_force_difference_pct": (
             100.0 * (result.thrust_force - ref.thrust_force) / abs(ref.thrust_force) if ref.thrust_force else 0.0
-        )
-    return out
-
-
-def _cutting_child(queue, settings, reference):
-    try:
-        queue.put(bench_cutting(settings, reference))
-    except BaseException as err:
-        queue.put({"error": f"{type(err).__name__}: {err}"})
+        ),
+    }
 
 
 def run_cutting_isolated(settings: dict | None = None, reference: bool = True) -> dict:
-    ctx = mp.get_context("spawn")
-    queue = ctx.Queue()
-    proc = ctx.Process(target=_cutting_child, args=(queue, settings, reference))
-    proc.start()
-    result = queue.get()
-    proc.join()
-    return result
+    return in_child(bench_cutting, settings, reference)
 
 
 def bench_sweep(study: str = "paper-forces", jobs: int = 2) -> dict:
