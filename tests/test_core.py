@@ -15,7 +15,7 @@ from efgcut.integration import gauss_points, subdivide
 from efgcut.material import UD_GFRP, isotropic
 from efgcut.solver import available_backends, factorize
 from efgcut.verification import checks
-from efgcut.verification.cantilever import convergence_rate, solve_cantilever
+from efgcut.verification.cantilever import cantilever_study, convergence_rate, solve_cantilever
 
 
 @pytest.fixture(scope="module")
@@ -46,11 +46,21 @@ def test_other_consistent_rules_pass_patch_test(integration):
     assert m["displacement_error"] < 1e-9 and m["strain_error"] < 1e-9
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("weight", ["cubic", "quartic"])
 def test_cantilever_convergence(weight):
     check, study = checks.check_cantilever(weight)
     assert check.passed, check.metrics
     assert study["nodes"][-1] > 8000 and len(study["nodes"]) >= 5
+
+
+@pytest.mark.parametrize("weight", ["cubic", "quartic"])
+def test_cantilever_converges_at_the_required_rates_on_coarse_clouds(weight):
+    # the verify check's rates on its five coarsest clouds (up to 2,425 nodes); its bound on the
+    # finest error needs the finest cloud (8,695 nodes): the slow test above
+    study = cantilever_study((5, 9, 13, 17, 25), weight)
+    assert study["l2_rate"] >= checks.CANTILEVER_L2_RATE and study["energy_rate"] >= checks.CANTILEVER_ENERGY_RATE
+    assert np.all(np.diff(study["l2_error"]) < 0) and np.all(np.diff(study["energy_error"]) < 0)
 
 
 def test_cantilever_rate_helper():

@@ -34,6 +34,10 @@ CASES = {
     "default": dict(),
 }
 
+#: Cases on the default cloud besides "default" itself: run with `-m slow` (the default suite keeps
+#: one default-cloud case and the coarse ones).
+SLOW_CASES = ("default-seed",)
+
 FORCE_KEYS = ("cutting_force", "thrust_force", "peak_cutting_force", "peak_thrust_force")
 #: Forces agree to 1e-6 relative (plus 1e-6 N/mm absolute for near-zero thrusts): far above
 #: round-off of the direct solvers, far below any modelling change.
@@ -58,7 +62,9 @@ def golden(request):
     return json.loads(GOLDEN.read_text())
 
 
-@pytest.mark.parametrize("name", list(CASES))
+@pytest.mark.parametrize(
+    "name", [pytest.param(name, marks=pytest.mark.slow) if name in SLOW_CASES else name for name in CASES]
+)
 def test_forces_match_the_golden_values(golden, name):
     expected = golden[name]
     assert expected["settings"] == CASES[name], "the golden file is stale: rerun with --update-golden"
