@@ -17,9 +17,9 @@ from efgcut.cutting.simulation import simulate
 GOLDEN = Path(__file__).with_name("golden") / "forces.json"
 
 #: Cases that cover the failure paths of the paper's model ("seed"): a clean chip (90), one
-#: failure check (45, 15, 60 at rake 0) and a shear cascade of ~60 re-equilibrations (0 at rake
-#: 10), all on coarse clouds, and its default case (9,356 nodes, Fc 21.947 N/mm); then the
-#: nonlocal model (the default) with each criterion, and the default case itself.
+#: failure check (45, 15, 60 at rake 0) and a long shear cascade (0 at rake 10; docs/benchmarks.md
+#: counts it), all on coarse clouds, and its default case (9,356 nodes); then the nonlocal model
+#: (the default) with each criterion, and the default case itself.
 CASES = {
     "coarse-theta90": dict(nodes=1200, fibre_angle_deg=90.0, failure_model="seed"),
     "coarse-theta45": dict(nodes=1200, fibre_angle_deg=45.0, failure_model="seed"),

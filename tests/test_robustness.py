@@ -281,6 +281,7 @@ def test_options_out_of_range_are_refused_before_any_work(capsys, monkeypatch):
         (["bench", "--sweep", "paper-forces", "--jobs", "-3"], "--jobs"),
         (["bench", "--core", "--backends", "pardiso,superlu,foo"], "foo"),
         (["bench", "--core", "--backends", ","], "--backends"),
+        (["bench", "--ladder", "--nodes", "5000000"], "at most"),
         (["sweep", "--fibre-angle", "90", "--jobs", "0"], "--jobs"),
         (["sweep", "--fibre-angle", "90", "--max-cases", "0"], "--max-cases"),
         (["run", "--set", "friction"], "--set"),

@@ -1,4 +1,4 @@
-"""Studies at the default discretisation: run with `python -m pytest -m slow` (about a minute)."""
+"""Studies at the default discretisation: run with `python -m pytest -m slow` (docs/benchmarks.md times it)."""
 
 import pytest
 
@@ -33,8 +33,8 @@ def test_papers_d_max_range_runs_on_the_default_cloud(d_max):
 
 @pytest.mark.parametrize("theta", [15.0, 45.0])
 def test_nonlocal_forces_converge_under_refinement(theta):
-    """The default (nonlocal) model: peak Fc changes by at most 10 % from 9,288 to 16,000 nodes
-    (measured: about 1 %), where the paper's model loses half its force."""
+    """The default (nonlocal) model: peak Fc changes by at most 10 % from 9,288 to 16,000 nodes,
+    where the paper's model loses half its force (docs/benchmarks.md: the change measured)."""
     peaks = {}
     for n in (9288, 16000):
         r = simulate(build_model(make_case(fibre_angle_deg=theta, nodes=n)))

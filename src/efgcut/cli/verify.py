@@ -124,9 +124,10 @@ def _bench_core(n: int, settings: dict) -> dict:
 
 def _bench_cutting(settings: dict, reference: bool) -> dict:
     from .. import bench as benchmarks
-    from ..cutting.config import make_case
+    from ..cutting.config import check_resources, make_case
 
-    make_case(**settings)  # refused here, with its message, rather than in the child process
+    # refused here, with its message, rather than in the child process
+    check_resources(make_case(**settings))
     with console.status(f"benchmarking the cutting case {escape(str(settings))} ..."):
         r = benchmarks.run_cutting_isolated(settings, reference)
     if "error" in r:
