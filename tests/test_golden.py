@@ -17,9 +17,9 @@ from efgcut.cutting.simulation import simulate
 GOLDEN = Path(__file__).with_name("golden") / "forces.json"
 
 #: Cases that cover the failure paths of the paper's model ("seed"): a clean chip (90), one
-#: failure check (45, 15, 60 at rake 0) and a shear cascade of ~60 re-equilibrations (0 at rake
-#: 10), all on coarse clouds, and its default case (9,356 nodes, Fc 21.947 N/mm); then the
-#: nonlocal model (the default) with each criterion, and the default case itself.
+#: failure check (45, 15, 60 at rake 0) and a long shear cascade (0 at rake 10; docs/benchmarks.md
+#: counts it), all on coarse clouds, and its default case (9,356 nodes); then the nonlocal model
+#: (the default) with each criterion, and the default case itself.
 CASES = {
     "coarse-theta90": dict(nodes=1200, fibre_angle_deg=90.0, failure_model="seed"),
     "coarse-theta45": dict(nodes=1200, fibre_angle_deg=45.0, failure_model="seed"),
@@ -33,6 +33,10 @@ CASES = {
     "nonlocal-coarse-larc03": dict(nodes=2000, fibre_angle_deg=30.0, criterion="larc03"),
     "default": dict(),
 }
+
+#: Cases on the default cloud besides "default" itself: run with `-m slow` (the default suite keeps
+#: one default-cloud case and the coarse ones).
+SLOW_CASES = ("default-seed",)
 
 FORCE_KEYS = ("cutting_force", "thrust_force", "peak_cutting_force", "peak_thrust_force")
 #: Forces agree to 1e-6 relative (plus 1e-6 N/mm absolute for near-zero thrusts): far above
@@ -58,7 +62,9 @@ def golden(request):
     return json.loads(GOLDEN.read_text())
 
 
-@pytest.mark.parametrize("name", list(CASES))
+@pytest.mark.parametrize(
+    "name", [pytest.param(name, marks=pytest.mark.slow) if name in SLOW_CASES else name for name in CASES]
+)
 def test_forces_match_the_golden_values(golden, name):
     expected = golden[name]
     assert expected["settings"] == CASES[name], "the golden file is stale: rerun with --update-golden"

@@ -48,6 +48,19 @@ def default_run_folder(case: CuttingCase, root: Path = Path("runs")) -> Path:
     return folder
 
 
+#: The file that marks a sweep's folder (`efgcut.studies.sweep`): its case folders are the sweep's to
+#: manage, so a run of its own is not written among them.
+SWEEP_FILE = "sweep.json"
+
+
+def sweep_folder_above(folder: Path) -> Path | None:
+    """The sweep folder that holds folder (itself or a parent), or None."""
+    for parent in (folder, *Path(folder).resolve().parents):
+        if (parent / SWEEP_FILE).is_file():
+            return parent
+    return None
+
+
 def check_run_folder(folder: Path, option: str = "--out") -> None:
     """Refuse a folder that a run cannot use, before any work: a file, a finished run, a folder
     of other files, or one that cannot be created or written."""

@@ -8,9 +8,9 @@ import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import get_origin
 
-from ..cutting.config import LIMIT_SETTINGS, OPTION_NAMES, CuttingCase, make_case
+from ..cutting.config import LIMIT_SETTINGS, canonical_key, make_case, parse_values
+from ..cutting.config.text import is_table_setting, unique_values
 from ..cutting.resources import check_resources
 from ..errors import EfgcutError
 
@@ -45,78 +45,6 @@ STUDIES: dict[str, dict[str, list]] = {
         "failure_model": ["seed", "nonlocal"],
     },
 }
-
-#: Short option names accepted on the command line and in [sweep] tables: the CLI's option names.
-ALIASES = {**{option: name for name, option in OPTION_NAMES.items()}, "theta": "fibre_angle_deg"}
-
-
-def canonical_key(key: str) -> str:
-    key = ALIASES.get(key, key).replace("-", "_")
-    if key not in CuttingCase.model_fields:
-        raise EfgcutError(f"{key!r} is not a setting. Valid settings: {', '.join(sorted(CuttingCase.model_fields))}")
-    return key
-
-
-def _items(key: str, text: str, what: str) -> list[str]:
-    items = [t.strip() for t in str(text).split(",")]
-    if any(not t for t in items):
-        raise EfgcutError(f"{what} for {key!r} is empty or has an empty item: {text!r}. Fix: give values like 0,5,10")
-    return items
-
-
-def _typed(key: str, t: str, text: str, what: str):
-    kind = CuttingCase.model_fields[key].annotation
-    whole = kind is int or kind == int | None  # an optional count such as chips is a count too
-    try:
-        if whole:
-            return int(t)
-        if kind is float or "float" in str(kind):
-            return float(t)
-        return t
-    except ValueError:
-        raise EfgcutError(
-            f"{what} for {key!r}: {t!r} is not a valid value (in {text!r}). "
-            f"Fix: give {'whole numbers' if whole else 'numbers'}"
-        ) from None
-
-
-def _is_table(key: str) -> bool:
-    return get_origin(CuttingCase.model_fields[key].annotation) is tuple
-
-
-def parse_values(key: str, text: str) -> list:
-    """'0,5,10' -> [0.0, 5.0, 10.0] typed by the setting, duplicates dropped (a repeated value
-    would run the same case twice); refuses empty items."""
-    key = canonical_key(key)
-    if _is_table(key):
-        raise EfgcutError(
-            f"sweep list for {key!r}: {key} is a table of values, which a comma list cannot sweep. "
-            "Fix: give its values as a list of lists in the [sweep] table of --config"
-        )
-    values = [_typed(key, t, text, "sweep list") for t in _items(key, text, "sweep list")]
-    return _unique(values)
-
-
-def parse_setting(key: str, text: str) -> tuple[str, object]:
-    """One `--set KEY=VALUE` of a run: the setting's name and its typed value (a table setting
-    such as normal_strength takes V1,V2,...)."""
-    key = canonical_key(key)
-    items = _items(key, text, "--set value")
-    if _is_table(key):
-        return key, tuple(float(_typed("E1", t, text, "--set value")) for t in items)
-    if len(items) != 1:
-        raise EfgcutError(f"--set {key}={text}: a run takes one value. Fix: use `efgcut sweep` to run several")
-    return key, _typed(key, items[0], text, "--set value")
-
-
-def _unique(values: list) -> list:
-    seen, out = set(), []
-    for v in values:
-        marker = json.dumps(v, sort_keys=True)
-        if marker not in seen:
-            seen.add(marker)
-            out.append(v)
-    return out
 
 
 @dataclass(frozen=True)
@@ -181,7 +109,7 @@ def build_sweep(study: str | None, axes_text: dict[str, str], config: Path | Non
     for key, values in axes.items():
         if not isinstance(values, list) or not values:
             raise EfgcutError(f"sweep axis {key!r} needs a non-empty list of values")
-    axes = {key: _unique(values) for key, values in axes.items()}
+    axes = {key: unique_values(values) for key, values in axes.items()}
     sweep = Sweep(base=base, axes=axes, max_cases=max_cases)
     sweep.check_size()
     for settings in sweep.cases():  # an oversized case is refused before any case starts
@@ -202,5 +130,5 @@ def _from_toml(path: Path) -> tuple[dict, dict]:
         k = canonical_key(key)
         if not isinstance(values, list) or not values:
             raise EfgcutError(f"config file {path}: sweep axis {key!r} must be a non-empty list, got {values!r}")
-        axes[k] = [tuple(v) if isinstance(v, list) else v for v in values] if _is_table(k) else values
+        axes[k] = [tuple(v) if isinstance(v, list) else v for v in values] if is_table_setting(k) else values
     return base, axes

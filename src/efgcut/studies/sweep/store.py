@@ -23,9 +23,9 @@ from ..._version import __version__
 from ...cutting.results import CSV_COLUMNS, NUMBER_COLUMNS, csv_values
 from ...errors import FolderError
 from ...io.atomic import is_temporary, write_csv_atomic, write_json_atomic
+from ...runner import SWEEP_FILE
 from ..grid import Sweep, case_id
 
-SWEEP_FILE = "sweep.json"
 LOCK_FILE = ".lock"
 EVENTS_FILE = "events.log"
 

@@ -1,0 +1,83 @@
+"""Settings given as text on the command line or in a sweep's lists: `--set KEY=VALUE`,
+`--rake 0,5,10`. Names may be the CLI's option names (`rake`, `fibre-angle`) or `theta`; values are
+typed by the setting's declared type, and every mistake gets a message that names the setting."""
+
+from __future__ import annotations
+
+import json
+from typing import get_origin
+
+from ...errors import EfgcutError
+from .case import OPTION_NAMES, CuttingCase
+
+#: Short option names accepted on the command line and in [sweep] tables: the CLI's option names.
+ALIASES = {**{option: name for name, option in OPTION_NAMES.items()}, "theta": "fibre_angle_deg"}
+
+
+def canonical_key(key: str) -> str:
+    key = ALIASES.get(key, key).replace("-", "_")
+    if key not in CuttingCase.model_fields:
+        raise EfgcutError(f"{key!r} is not a setting. Valid settings: {', '.join(sorted(CuttingCase.model_fields))}")
+    return key
+
+
+def _items(key: str, text: str, what: str) -> list[str]:
+    items = [t.strip() for t in str(text).split(",")]
+    if any(not t for t in items):
+        raise EfgcutError(f"{what} for {key!r} is empty or has an empty item: {text!r}. Fix: give values like 0,5,10")
+    return items
+
+
+def _typed(key: str, t: str, text: str, what: str):
+    kind = CuttingCase.model_fields[key].annotation
+    whole = kind is int or kind == int | None  # an optional count such as chips is a count too
+    try:
+        if whole:
+            return int(t)
+        if kind is float or "float" in str(kind):
+            return float(t)
+        return t
+    except ValueError:
+        raise EfgcutError(
+            f"{what} for {key!r}: {t!r} is not a valid value (in {text!r}). "
+            f"Fix: give {'whole numbers' if whole else 'numbers'}"
+        ) from None
+
+
+def is_table_setting(key: str) -> bool:
+    return get_origin(CuttingCase.model_fields[key].annotation) is tuple
+
+
+def parse_values(key: str, text: str) -> list:
+    """'0,5,10' -> [0.0, 5.0, 10.0] typed by the setting, duplicates dropped (a repeated value
+    would run the same case twice); refuses empty items."""
+    key = canonical_key(key)
+    if is_table_setting(key):
+        raise EfgcutError(
+            f"sweep list for {key!r}: {key} is a table of values, which a comma list cannot sweep. "
+            "Fix: give its values as a list of lists in the [sweep] table of --config"
+        )
+    values = [_typed(key, t, text, "sweep list") for t in _items(key, text, "sweep list")]
+    return unique_values(values)
+
+
+def parse_setting(key: str, text: str) -> tuple[str, object]:
+    """One `--set KEY=VALUE` of a run: the setting's name and its typed value (a table setting
+    such as normal_strength takes V1,V2,...)."""
+    key = canonical_key(key)
+    items = _items(key, text, "--set value")
+    if is_table_setting(key):
+        return key, tuple(float(_typed("E1", t, text, "--set value")) for t in items)
+    if len(items) != 1:
+        raise EfgcutError(f"--set {key}={text}: a run takes one value. Fix: use `efgcut sweep` to run several")
+    return key, _typed(key, items[0], text, "--set value")
+
+
+def unique_values(values: list) -> list:
+    seen, out = set(), []
+    for v in values:
+        marker = json.dumps(v, sort_keys=True)
+        if marker not in seen:
+            seen.add(marker)
+            out.append(v)
+    return out
