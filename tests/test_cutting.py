@@ -37,11 +37,12 @@ def test_coarse_case_completes_a_chip(coarse_model):
     assert (((m & (SHEAR | LONGITUDINAL)) > 0) & coarse_model.zone.top_points).any()
 
 
-@pytest.mark.parametrize("theta, advance", [(90.0, 0.6), (0.0, 0.002)])
-def test_reference_full_newton_path_agrees(theta, advance):
+@pytest.mark.parametrize("theta, advance, nodes", [(90.0, 0.6, 600), (0.0, 0.002, 1200)])
+def test_reference_full_newton_path_agrees(theta, advance, nodes):
     """Refactorising the full tangent every iteration gives the same forces as the low-rank path
-    (theta 0: many failure checks, absorbed as damage updates; its first 2 um)."""
-    model = build_model(make_case(**{**COARSE, "fibre_angle_deg": theta, "max_advance_mm": advance}))
+    (theta 90: to its chip, on the coarsest cloud, since the reference refactorises at every
+    iteration; theta 0: many failure checks, absorbed as damage updates; its first 2 um)."""
+    model = build_model(make_case(**{**COARSE, "nodes": nodes, "fibre_angle_deg": theta, "max_advance_mm": advance}))
     fast = sim.simulate(model)
     ref = sim.simulate(model, tangent="direct")
     assert theta != 0.0 or fast.counters.damage_updates > 0
