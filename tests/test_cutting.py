@@ -181,6 +181,8 @@ def test_cli_run_writes_every_result_file(tmp_path):
     ):
         assert key in summary
     assert summary["inputs"]["fibre_angle_deg"] == 90.0 and summary["chip_complete"] is True
+    # the values the unset settings resolved to, as `efgcut settings` shows them
+    assert summary["derived"]["tangential_ratio"] == 0.1 and summary["derived"]["plane_spacing"] == 0.02
     for name in ("history.csv", "results.pvd", "forces.png", "damage.png", "run.log"):
         assert (out / name).stat().st_size > 0
     assert list((out / "vtk").glob("workpiece_*.vtu"))

@@ -812,3 +812,15 @@ def test_cli_options_and_their_help_come_from_the_settings(capsys):
             field = CuttingCase.model_fields[name]
             assert option in flat and f"default {field.default:g}" in flat
         assert allowed_range("rake_deg") in flat and "--set" in flat
+
+
+def test_efgcut_settings_shows_the_derived_values_of_the_case_given(capsys, tmp_path):
+    code, stdout, _ = cli(capsys, "settings", "--set", "failure_model=seed", "--set", "chips=3")
+    flat = " ".join(stdout.replace("│", " ").split())
+    assert code == 0 and "derived values of this case" in flat
+    assert "tangential_ratio 1 - unset: 1 for the seed model" in flat and "chips_wanted 3" in flat
+    code, stdout, _ = cli(capsys, "settings")
+    assert code == 0 and "derived values of the default case" in stdout
+    # a bad setting is refused before anything is printed
+    code, stdout, err = cli(capsys, "settings", "--set", "nodes=-3")
+    assert code == 2 and "nodes" in err and "efgcut settings" not in stdout

@@ -17,11 +17,22 @@ from .output import console, say
 def settings(
     markdown: bool = typer.Option(False, "--markdown", help="Print the reference as Markdown (docs/settings.md)."),
     write: Path | None = typer.Option(None, "--write", help="Write the Markdown reference to this file."),
+    config: Path | None = typer.Option(
+        None, "--config", help="Show the derived values of the case in this TOML file (as `efgcut run` reads it)."
+    ),
+    set_: list[str] | None = typer.Option(
+        None, "--set", help="A setting as KEY=VALUE for the derived values shown (repeatable)."
+    ),
 ) -> None:
-    """Every setting of a case: name, unit, default, allowed range and meaning."""
+    """Every setting of a case: name, unit, default, allowed range and meaning; then the values
+    the unset settings of a case (the default one, or --config / --set) resolve to, and why."""
+    from ..cutting.config import make_case
+    from ..settings_doc import derived_rows, rows
     from ..settings_doc import markdown as render
-    from ..settings_doc import rows
+    from .run import run_settings
 
+    given = bool(config or set_)
+    case = make_case(**run_settings(config, set_ or [], {}))  # a bad setting is refused before any output
     if write is not None:
         writable_file(write, "--write")
         from ..io.atomic import write_text_atomic
@@ -38,6 +49,12 @@ def settings(
     for row in rows():
         t.add_row(*(escape(str(x).replace("`", "")) for x in row))
     console.print(t)
+    d = Table(title=f"derived values of {'this' if given else 'the default'} case (summary.json 'derived')")
+    for col in ("value", "resolved to", "unit", "rule"):
+        d.add_column(col)
+    for row in derived_rows(case):
+        d.add_row(*(escape(str(x).replace("`", "")) for x in row))
+    console.print(d)
 
 
 def version() -> None:

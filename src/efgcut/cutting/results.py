@@ -12,6 +12,7 @@ block, or nested), which results.csv and the API read from there.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from enum import Enum
@@ -261,6 +262,7 @@ NUMBER_COLUMNS = tuple(f.name for f in RESULT_FIELDS if f.csv and f.number)
 RUN_BLOCK: tuple[tuple[str, str, str], ...] = (
     ("efgcut_version", "-", "the efgcut version that ran the case"),
     ("inputs", "-", "every setting of the case (docs/settings.md)"),
+    ("derived", "-", "the values unset settings resolved to, by rule (docs/settings.md, derived values)"),
     ("n_nodes", "-", "nodes of the cloud"),
     ("n_integration_points", "-", "integration points"),
     ("finest_cell_mm", "mm", "edge of the finest background cell"),
@@ -276,6 +278,11 @@ RUN_BLOCK: tuple[tuple[str, str, str], ...] = (
 )
 
 
+def _finite(value):
+    """A derived value for JSON: an unbounded count (chips until the cut length) is None."""
+    return None if isinstance(value, float) and not math.isfinite(value) else value
+
+
 def summary(result: SimulationResult, wall_time_s: float) -> dict:
     """summary.json of a run: the results of RESULT_FIELDS between the inputs and the run block."""
     m = result.model
@@ -283,6 +290,7 @@ def summary(result: SimulationResult, wall_time_s: float) -> dict:
     return {
         "efgcut_version": __version__,
         "inputs": m.case.model_dump(mode="json"),
+        "derived": {name: _finite(getattr(m.case.derived, name)) for name in type(m.case.derived).UNITS},
         **{f.name: f.get(result) for f in RESULT_FIELDS if f.in_summary},
         "n_nodes": m.region.n_nodes,
         "n_integration_points": m.region.n_points,
