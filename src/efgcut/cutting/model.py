@@ -91,7 +91,7 @@ def build_model(case: CuttingCase) -> CuttingModel:
     else:
         timings.update({f"region_{k}": v for k, v in region.timings.items()})
     t = time.perf_counter()
-    base = OrthotropicMaterial(case.E1, case.E2, case.nu12, case.G12, name="UD-GFRP")
+    base = OrthotropicMaterial(case.E1, case.E2, case.nu12, case.G12, name="the case's lamina")
     material = base.rotated(case.fibre_angle_deg)
     D0 = material.stiffness()
     K_bc = _supports_stiffness(case, wp, region, base, D0)

@@ -46,7 +46,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .library import UD_GFRP_DATA
 from .orthotropic import Strengths
+
+#: The paper's UD-GFRP (E1, E2, nu12, G12), MPa: LaRC03's moduli when none are given.
+_PAPER_MODULI = (UD_GFRP_DATA.E1, UD_GFRP_DATA.E2, UD_GFRP_DATA.nu12, UD_GFRP_DATA.G12)
 
 FT, FC, MT, MC, S = range(5)
 N_MODES = 5
@@ -68,7 +72,7 @@ def failure_indices(
     criterion: str = "max-stress",
     transverse_shear_strength: float | None = None,
     larc_g: float = 1.0,
-    larc_moduli: tuple[float, float, float, float] = (48_000.0, 12_000.0, 0.19, 6_000.0),
+    larc_moduli: tuple[float, float, float, float] = _PAPER_MODULI,
 ) -> np.ndarray:
     """(n, 5) failure indices (FT, FC, MT, MC, S) of (n, 3) stresses in material axes (MPa).
 
@@ -194,7 +198,7 @@ class Criterion:
 
     name: str = "max-stress"
     g: float = 1.0
-    moduli: tuple[float, float, float, float] = (48_000.0, 12_000.0, 0.19, 6_000.0)
+    moduli: tuple[float, float, float, float] = _PAPER_MODULI
 
     def indices(self, sigma_material: np.ndarray, strengths: Strengths) -> np.ndarray:
         """(n, 5) failure indices, see failure_indices."""

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .library import UD_GFRP_DATA
 from .orthotropic import Strengths
 
 LONGITUDINAL, TRANSVERSE, SHEAR, SEPARATION = 1, 2, 4, 8
@@ -36,9 +37,9 @@ class Degradation:
     """Factors on (E1, E2, G12) per failure mode (the paper's Table 2). Separation on the cutting plane
     degrades as longitudinal failure (the chip is cut off the workpiece there)."""
 
-    longitudinal: tuple[float, float, float] = (0.01, 0.01, 0.01)
-    transverse: tuple[float, float, float] = (1.0, 0.01, 0.2)
-    shear: tuple[float, float, float] = (1.0, 0.01, 0.01)
+    longitudinal: tuple[float, float, float] = UD_GFRP_DATA.degradation_longitudinal
+    transverse: tuple[float, float, float] = UD_GFRP_DATA.degradation_transverse
+    shear: tuple[float, float, float] = UD_GFRP_DATA.degradation_shear
 
     def factors(self, modes: np.ndarray) -> np.ndarray:
         """(n, 3) stiffness factors for (n,) mode flags."""
