@@ -18,6 +18,7 @@ from typing import get_origin
 
 import pytest
 
+import efgcut
 from efgcut import cli as efgcut_cli
 from efgcut.cutting.config import CuttingCase, allowed_range, derived_table, make_case
 from efgcut.cutting.resources import check_resources, estimate
@@ -29,6 +30,7 @@ from efgcut.errors import (
     SingularMomentMatrixError,
     SolverError,
 )
+from efgcut.io.folder import OwnedFolder
 from efgcut.studies import build_sweep, run_sweep
 from efgcut.studies.grid import Sweep, case_id, parse_values
 from efgcut.studies.sweep import EVENTS_FILE, LOCK_FILE, check_scheduler_address, connect
@@ -727,12 +729,14 @@ def test_a_rerun_clears_what_a_killed_run_left_and_no_temporary_goes_to_the_syst
     system_tmp.mkdir()
     monkeypatch.setattr(tempfile, "tempdir", str(system_tmp))
     out = tmp_path / "killed"
-    (out / "vtk").mkdir(parents=True)
+    out.mkdir()
+    killed = OwnedFolder(out)  # what a killed run left: the files it recorded before writing them
+    killed.record("vtk").mkdir()
     (out / "vtk" / "workpiece_0099.vtu").write_text("old")
     (out / "vtk" / ".points_0003.vtu.123.tmp").write_text("torn")
     (out / ".history.csv.abc.tmp").write_text("torn")
-    (out / "results.pvd").write_text("old")
-    (out / "run.log").write_text("# old log\n")
+    killed.record("results.pvd").write_text("old")
+    killed.record("run.log").write_text("# old log\n")
     code, _, err = cli(capsys, "run", *TINY_ARGS, "--out", str(out), "--quiet")
     assert code == 0, err
     assert not list(out.rglob("*.tmp")) and not (out / "vtk" / "workpiece_0099.vtu").exists()
@@ -824,3 +828,70 @@ def test_efgcut_settings_shows_the_derived_values_of_the_case_given(capsys, tmp_
     # a bad setting is refused before anything is printed
     code, stdout, err = cli(capsys, "settings", "--set", "nodes=-3")
     assert code == 2 and "nodes" in err and "efgcut settings" not in stdout
+
+
+# --- a run owns its folder -------------------------------------------------------------------
+
+
+def test_a_second_writer_of_a_run_folder_is_refused_naming_the_first(capsys, tmp_path):
+    from efgcut.runner import owned_run_folder
+
+    out = tmp_path / "busy"
+    with owned_run_folder(out):
+        code, _, err = cli(capsys, "run", *TINY_ARGS, "--out", str(out), "--quiet")
+        assert code == 2 and "in use by another efgcut run" in err and f"pid {os.getpid()}" in err
+        result = efgcut.simulate(**TINY)
+        with pytest.raises(FolderError, match="in use by another efgcut run"):
+            result.save(out)
+    assert not (out / "summary.json").exists()
+    # once the first has let go, the folder is free (and a finished run then refuses a third)
+    code, _, err = cli(capsys, "run", *TINY_ARGS, "--out", str(out), "--quiet")
+    assert code == 0, err
+    with pytest.raises(FolderError, match="holds a finished run"):
+        result.save(out)
+
+
+@pytest.mark.parametrize("names", [("vtk/",), ("history.csv", "run.log"), ("results.pvd", "forces.png")])
+@pytest.mark.parametrize("vtk", ["--vtk", "--no-vtk"])
+def test_files_a_user_left_in_a_run_folder_are_never_deleted(capsys, tmp_path, names, vtk):
+    out = tmp_path / "mine"
+    out.mkdir()
+    for name in names:
+        if name.endswith("/"):
+            (out / name).mkdir()
+            (out / name / "keep.vtu").write_text("mine")
+        else:
+            (out / name).write_text("mine")
+    before = sorted(str(p.relative_to(out)) for p in out.rglob("*"))
+    code, _, err = cli(capsys, "run", *TINY_ARGS, "--out", str(out), "--quiet", vtk)
+    assert code == 2 and "not a run's" in err and "does not touch" in err
+    assert sorted(str(p.relative_to(out)) for p in out.rglob("*")) == before
+    with pytest.raises(FolderError, match="not a run's"):
+        efgcut.simulate(**TINY).save(out)
+
+
+def test_save_follows_the_rules_of_a_run_folder(tmp_path):
+    from efgcut.studies.sweep import prepare_store, sweep_lock
+
+    result = efgcut.simulate(**TINY)
+    first = result.save(tmp_path / "a")
+    assert (first / "summary.json").exists()
+    with pytest.raises(FolderError, match="holds a finished run"):
+        result.save(first)
+    sweep_dir = tmp_path / "sweep"
+    with sweep_lock(sweep_dir):
+        prepare_store(sweep_dir, build_sweep(None, {"rake": "0"}, None))
+    for inside in (sweep_dir / "cases" / "anything", sweep_dir):
+        with pytest.raises(FolderError, match="inside the sweep folder"):
+            result.save(inside)
+
+
+def test_runs_started_together_get_folders_of_their_own(tmp_path):
+    from efgcut.runner import default_run_folder, run_case
+
+    seed, nonlocal_ = make_case(**TINY, failure_model="seed"), make_case(**TINY)
+    assert default_run_folder(seed, tmp_path) != default_run_folder(nonlocal_, tmp_path)
+    name = default_run_folder(nonlocal_, tmp_path)
+    folders = {run_case(nonlocal_, name, show_progress=False, vtk=False, unique=True).folder for _ in range(2)}
+    assert len(folders) == 2 and all((f / "summary.json").exists() for f in folders)
+    assert {f.name for f in folders} == {name.name, name.name + "-2"}

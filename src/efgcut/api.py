@@ -94,15 +94,19 @@ class CuttingResult:
     def save(self, folder: str | Path, vtk: bool = True, figures: bool = True) -> Path:
         """Write the files `efgcut run` writes into folder (created if needed) and return it:
         run.log, history.csv, results.pvd with vtk/ (unless vtk=False), forces.png and damage.png
-        (unless figures=False), and summary.json last, whose presence marks a complete run."""
+        (unless figures=False), and summary.json last, whose presence marks a complete run.
+        The rules of `efgcut run` hold: a finished run, a folder of other files, one in use by
+        another run, or one inside a sweep's folder is refused (`efgcut.errors.FolderError`)."""
         from .io.atomic import write_text_atomic
         from .io.results import log_footer, log_header, write_run
+        from .runner import check_own_run_folder, owned_run_folder
 
         folder = Path(folder)
-        folder.mkdir(parents=True, exist_ok=True)
-        lines = [*log_header(self.raw.model), *self.log_lines, *log_footer(self.raw)]
-        write_text_atomic(folder / "run.log", "\n".join(lines) + "\n")
-        write_run(self.raw, folder, self.wall_time_s, vtk=vtk, figures=figures)
+        check_own_run_folder(folder, "save()")
+        with owned_run_folder(folder, "save()") as owned:
+            lines = [*log_header(self.raw.model), *self.log_lines, *log_footer(self.raw)]
+            write_text_atomic(owned.record("run.log"), "\n".join(lines) + "\n")
+            write_run(self.raw, folder, self.wall_time_s, vtk=vtk, figures=figures, record=owned.record)
         return folder
 
     def __repr__(self) -> str:

@@ -4,48 +4,42 @@ Above `efgcut.io` (which writes the files) and `efgcut.cutting` (which builds an
 the studies, the API and the CLI: `efgcut run` and a sweep's workers run a case with `run_case`,
 `efgcut.simulate` solves one with `simulate_case`.
 
-A run folder holds only complete results: the model is built before the folder is touched (a
-set-up error leaves nothing), a rerun into the folder of an unfinished run first removes that
-run's files (snapshots, temporaries of a killed write), and an interrupted run removes what it
-wrote. summary.json, written last, marks a finished run.
+A run owns its folder while it writes (`efgcut.io.folder`): it holds the folder's lock, so a
+second run into the same folder is refused naming the first, and it records every file it
+creates, so that efgcut only ever deletes what it wrote itself. The model is built before the
+folder is touched (a set-up error leaves nothing); a rerun into the folder of an unfinished run
+first removes what that run recorded; an interrupted run removes what it wrote; a folder that
+holds anything else is refused. summary.json, written last, marks a finished run.
 """
 
 from __future__ import annotations
 
+import hashlib
 import os
 import shutil
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from datetime import datetime
 from pathlib import Path
+from typing import NamedTuple
 
-from .cutting.config import CuttingCase
+from .cutting.config import LIMIT_SETTINGS, CuttingCase
 from .cutting.model import build_model
 from .cutting.simulation import SimulationResult, simulate
 from .errors import FolderError, SolverError
-from .io.atomic import is_temporary, remove_stale_temporaries
+from .io.folder import OwnedFolder, exclusive_lock, foreign_names
 from .io.results import log_footer, log_header, write_run
-
-#: Everything a run writes into its folder (vtk/ holds the ParaView snapshots).
-RUN_FILES = (
-    "summary.json",
-    "history.csv",
-    "results.pvd",
-    "forces.png",
-    "damage.png",
-    "run.log",
-    "error.json",
-    "vtk",
-)
 
 
 def default_run_folder(case: CuttingCase, root: Path = Path("runs")) -> Path:
+    """A new run's folder name: the time, the settings a reader looks for first, and a short hash
+    of every setting, so that runs started in the same second with other settings never share a
+    name. The folder is created by `run_case(..., unique=True)`, which adds -2, -3, ... if a run
+    of the same settings took the name in the same second."""
     stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
-    base = root / f"{stamp}-rake{case.rake_deg:g}-theta{case.fibre_angle_deg:g}-depth{case.depth_mm:g}"
-    folder, k = base, 1
-    while folder.exists():
-        k += 1
-        folder = Path(f"{base}-{k}")
-    return folder
+    digest = hashlib.sha1(case.model_dump_json(exclude=set(LIMIT_SETTINGS)).encode()).hexdigest()[:6]
+    return root / f"{stamp}-rake{case.rake_deg:g}-theta{case.fibre_angle_deg:g}-depth{case.depth_mm:g}-{digest}"
 
 
 #: The file that marks a sweep's folder (`efgcut.studies.sweep`): its case folders are the sweep's to
@@ -61,20 +55,34 @@ def sweep_folder_above(folder: Path) -> Path | None:
     return None
 
 
+def check_own_run_folder(folder: Path, option: str = "--out") -> None:
+    """check_run_folder for a run of its own (`efgcut run`, `CuttingResult.save`), which may not
+    write among a sweep's case folders either."""
+    root = sweep_folder_above(Path(folder))
+    if root is not None:
+        raise FolderError(
+            f"{option} {folder}: is inside the sweep folder {root}, whose case folders the sweep "
+            "manages. Fix: name a folder outside it"
+        )
+    check_run_folder(folder, option)
+
+
 def check_run_folder(folder: Path, option: str = "--out") -> None:
     """Refuse a folder that a run cannot use, before any work: a file, a finished run, a folder
-    of other files, or one that cannot be created or written."""
+    holding anything efgcut did not record there as its own (`efgcut.io.folder`), or one that
+    cannot be created or written."""
     folder = Path(folder)
     if folder.exists() and not folder.is_dir():
         raise FolderError(f"{option} {folder}: is a file, not a folder. Fix: name a new folder")
     if (folder / "summary.json").exists():
         raise FolderError(f"{option} {folder}: holds a finished run already. Fix: choose another folder or remove it")
     if folder.is_dir():
-        other = sorted(p.name for p in folder.iterdir() if p.name not in RUN_FILES and not is_temporary(p))
+        other = foreign_names(folder)
         if other:
             shown = ", ".join(other[:5]) + (" ..." if len(other) > 5 else "")
             raise FolderError(
-                f"{option} {folder}: holds files that are not a run's ({shown}). Fix: name a new or empty folder"
+                f"{option} {folder}: holds files that are not a run's ({shown}), which efgcut does not "
+                "touch. Fix: name a new or empty folder"
             )
     existing = folder
     while not existing.exists():
@@ -87,38 +95,78 @@ def check_run_folder(folder: Path, option: str = "--out") -> None:
         raise FolderError(f"{option} {folder}: {existing} is not writable. Fix: name a folder you can write to")
 
 
-def clear_run_folder(folder: Path) -> None:
-    """Remove the files of an unfinished run (a killed one, or a failed one being retried)."""
-    folder = Path(folder)
-    if not folder.is_dir():
-        return
-    remove_stale_temporaries(folder)
-    for name in RUN_FILES:
-        path = folder / name
-        if path.is_dir():
-            shutil.rmtree(path)
-        else:
-            path.unlink(missing_ok=True)
+def _create(folder: Path, unique: bool, option: str) -> tuple[Path, bool]:
+    """(the folder, whether this call created it); with unique, a new folder whose name gets
+    -2, -3, ... if the name is taken (mkdir is atomic: two runs never get the same one)."""
+    base, k = folder, 1
+    while True:
+        try:
+            folder.parent.mkdir(parents=True, exist_ok=True)
+            folder.mkdir(exist_ok=not unique)
+            return folder, True
+        except FileExistsError:
+            if not unique:
+                return folder, False
+            k += 1
+            folder = base.with_name(f"{base.name}-{k}")
+        except OSError as err:
+            raise FolderError(
+                f"{option} {folder}: cannot be created or written ({err.strerror}). Fix: name a folder you can write to"
+            ) from None
+
+
+@contextmanager
+def owned_run_folder(folder: Path, option: str = "--out", unique: bool = False) -> Iterator[OwnedFolder]:
+    """The run's folder, created if needed and held for this process while the block runs: a
+    second writer is refused naming this one. What an unfinished earlier run recorded there is
+    removed first; an interrupted block (Ctrl-C, a signal) removes what it recorded, and the
+    folder if it created it and nothing else is there. A failure (an exception) keeps what was
+    written (run.log says why)."""
+    folder, created = _create(Path(folder), unique, option)
+
+    def busy(holder: str) -> FolderError:
+        return FolderError(
+            f"{option} {folder}: is in use by another efgcut run ({holder}). Fix: wait for it to finish, "
+            "or name another folder"
+        )
+
+    with exclusive_lock(folder, busy):
+        check_run_folder(folder, option)  # again, under the lock: another run may have finished there
+        owned = OwnedFolder(folder)
+        owned.remove_recorded()
+        try:
+            yield owned
+        except BaseException as err:
+            if not isinstance(err, Exception):
+                owned.remove_recorded()
+                if created and not foreign_names(folder):
+                    shutil.rmtree(folder, ignore_errors=True)
+            raise
+
+
+class RunOutput(NamedTuple):
+    result: SimulationResult
+    summary: dict  # summary.json as written
+    folder: Path
 
 
 def run_case(
-    case: CuttingCase, folder: Path, show_progress: bool = True, vtk: bool = True, figures: bool = True
-) -> tuple[SimulationResult, dict]:
-    """Build, simulate and write one case into folder (created; summary.json written last)."""
+    case: CuttingCase,
+    folder: Path,
+    show_progress: bool = True,
+    vtk: bool = True,
+    figures: bool = True,
+    unique: bool = False,
+) -> RunOutput:
+    """Build, simulate and write one case into folder (with unique: a new folder of that name or
+    the next free -2, -3, ...), owned while it writes (`owned_run_folder`); summary.json last."""
     t0 = time.perf_counter()
     folder = Path(folder)
-    check_run_folder(folder)
-    model = build_model(case)
-    created = not folder.exists()
-    try:
-        clear_run_folder(folder)
-        folder.mkdir(parents=True, exist_ok=True)
-    except OSError as err:
-        raise FolderError(
-            f"--out {folder}: cannot be created or written ({err.strerror}). Fix: name a folder you can write to"
-        ) from None
-    try:
-        with open(folder / "run.log", "w", encoding="utf-8") as log:
+    if not (unique and folder.exists()):  # a taken unique name goes to the next free one
+        check_run_folder(folder)
+    model = build_model(case)  # a set-up error leaves no folder behind
+    with owned_run_folder(folder, unique=unique) as owned:
+        with open(owned.record("run.log"), "w", encoding="utf-8") as log:
 
             def emit(line: str) -> None:
                 log.write(line + "\n")
@@ -136,17 +184,8 @@ def run_case(
                 raise
             for line in log_footer(result):
                 emit(line)
-        data = write_run(result, folder, time.perf_counter() - t0, vtk=vtk, figures=figures)
-    except BaseException as err:
-        if isinstance(err, Exception):
-            raise  # a failed simulation keeps its run.log, which says why
-        # an interrupted run (Ctrl-C, a signal) is no result: leave nothing of it
-        if created:
-            shutil.rmtree(folder, ignore_errors=True)
-        else:
-            clear_run_folder(folder)
-        raise
-    return result, data
+        data = write_run(result, owned.folder, time.perf_counter() - t0, vtk=vtk, figures=figures, record=owned.record)
+    return RunOutput(result, data, owned.folder)
 
 
 def simulate_case(model, progress=None, log=None) -> SimulationResult:

@@ -6,7 +6,6 @@ from pathlib import Path
 
 import typer
 
-from ..errors import FolderError
 from .options import key_value, out_path, with_case_options
 from .output import console, say
 
@@ -34,19 +33,14 @@ def run(
     """Simulate orthogonal cutting until the first chip is complete (or --chips / --cut-length
     consecutive chips); print Fc and Ft."""
     from ..cutting.config import make_case
-    from ..runner import check_run_folder, default_run_folder, run_case, sweep_folder_above
+    from ..runner import check_own_run_folder, default_run_folder, run_case
 
     folder = out_path(out)
     case = make_case(**run_settings(config, set_ or [], case_options))
+    given = folder is not None
     folder = folder or default_run_folder(case)
-    sweep_root = sweep_folder_above(folder)
-    if sweep_root is not None:
-        raise FolderError(
-            f"--out {folder}: is inside the sweep folder {sweep_root}, whose case folders the sweep "
-            "manages. Fix: name a folder outside it"
-        )
-    check_run_folder(folder)
-    result, data = run_case(case, folder, show_progress=not quiet, vtk=vtk)
+    check_own_run_folder(folder)
+    result, data, folder = run_case(case, folder, show_progress=not quiet, vtk=vtk, unique=not given)
     _print_result(case, result, data)
     say(f"results in {folder}")
 

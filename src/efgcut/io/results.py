@@ -37,20 +37,24 @@ def log_footer(result) -> list[str]:
     return lines
 
 
-def write_run(result, folder: Path, wall_time_s: float, vtk: bool = True, figures: bool = True) -> dict:
+def write_run(result, folder: Path, wall_time_s: float, vtk: bool = True, figures: bool = True, record=None) -> dict:
+    """Write a run's result files into folder (which exists), summary.json last. record(name),
+    if given, is told each file or folder's name before it is created and returns its path (the
+    folder's owner keeps the list: `efgcut.io.folder.OwnedFolder.record`)."""
     folder = Path(folder)
-    folder.mkdir(parents=True, exist_ok=True)
+    path = record or (lambda name: folder / name)
     t = time.perf_counter()
-    write_csv_atomic(folder / "history.csv", result.history)
+    write_csv_atomic(path("history.csv"), result.history)
     if vtk:
+        path("vtk"), path("results.pvd")
         writer = VtkWriter(folder, result.model)
         for i, snap in enumerate(result.snapshots):
             writer.write(i, snap)
     if figures:
-        forces_figure(result, folder / "forces.png")
-        damage_figure(result, folder / "damage.png")
+        forces_figure(result, path("forces.png"))
+        damage_figure(result, path("damage.png"))
     output_s = time.perf_counter() - t
     data = summary(result, wall_time_s + output_s)
     data["phase_times_s"]["output"] = output_s
-    write_json_atomic(folder / "summary.json", data)
+    write_json_atomic(path("summary.json"), data)
     return data

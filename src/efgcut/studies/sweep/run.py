@@ -46,7 +46,7 @@ def run_one(settings: dict, folder: str, vtk: bool = False) -> dict:
     event(out, f"start {cid}")
     try:
         (folder / "error.json").unlink(missing_ok=True)
-        _, data = run_case(make_case(**settings), folder, show_progress=False, vtk=vtk)
+        data = run_case(make_case(**settings), folder, show_progress=False, vtk=vtk).summary
         event(out, f"done {cid}")
         return {"status": "done", **csv_values(data)}
     except Exception as err:  # a failed case is recorded, the sweep goes on

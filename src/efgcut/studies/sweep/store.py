@@ -23,10 +23,10 @@ from ..._version import __version__
 from ...cutting.results import CSV_COLUMNS, NUMBER_COLUMNS, csv_values
 from ...errors import FolderError
 from ...io.atomic import is_temporary, write_csv_atomic, write_json_atomic
+from ...io.folder import LOCK_FILE, exclusive_lock
 from ...runner import SWEEP_FILE
 from ..grid import Sweep, case_id
 
-LOCK_FILE = ".lock"
 EVENTS_FILE = "events.log"
 
 
@@ -121,8 +121,6 @@ def _discard_damaged_results(out: Path, cases: list[dict]) -> None:
 def sweep_lock(out: Path):
     """Hold the sweep folder for this process. flock is released by the OS when the holder dies,
     so a killed sweep never blocks its resume; a second live sweep is refused by name and PID."""
-    import fcntl
-
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise FolderError(f"--out {out}: is a file, not a folder. Fix: name a new folder")
@@ -130,22 +128,18 @@ def sweep_lock(out: Path):
     new_lock = not (out / LOCK_FILE).exists()
     try:
         out.mkdir(parents=True, exist_ok=True)
-        fd = os.open(out / LOCK_FILE, os.O_RDWR | os.O_CREAT, 0o644)
     except OSError as err:
         raise FolderError(
             f"--out {out}: cannot be created or written ({err.strerror}). Fix: name a folder you can write to"
         ) from None
-    try:
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            holder = os.pread(fd, 200, 0).decode(errors="replace").strip() or "another process"
-            raise FolderError(
-                f"--out {out} is in use by a running sweep ({holder}). Fix: wait for it to finish, "
-                "or stop it (its finished cases are kept) and repeat the command"
-            ) from None
-        os.ftruncate(fd, 0)
-        os.pwrite(fd, f"pid {os.getpid()}, started {time.strftime('%Y-%m-%d %H:%M:%S')}\n".encode(), 0)
+
+    def busy(holder: str) -> FolderError:
+        return FolderError(
+            f"--out {out} is in use by a running sweep ({holder}). Fix: wait for it to finish, "
+            "or stop it (its finished cases are kept) and repeat the command"
+        )
+
+    with exclusive_lock(out, busy):
         try:
             yield
         except BaseException:
@@ -157,8 +151,6 @@ def sweep_lock(out: Path):
                 elif new_lock:
                     (out / LOCK_FILE).unlink(missing_ok=True)
             raise
-    finally:
-        os.close(fd)
 
 
 def event(out: Path, text: str) -> None:
