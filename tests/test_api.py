@@ -9,6 +9,7 @@ import efgcut
 from efgcut.cutting.config import make_case
 from efgcut.cutting.model import build_model
 from efgcut.cutting.simulation import simulate as simulate_model
+from efgcut.io.folder import BOOKKEEPING
 
 SMALL = dict(nodes=1200, fibre_angle_deg=60.0)
 
@@ -75,7 +76,7 @@ def test_an_invalid_setting_names_itself():
 
 def test_save_writes_the_files_of_efgcut_run_and_load_run_reads_them_back(result, tmp_path):
     folder = result.save(tmp_path / "run")
-    names = {p.name for p in folder.iterdir()}
+    names = {p.name for p in folder.iterdir()} - set(BOOKKEEPING)  # the lock and the record of efgcut's files
     assert names == {
         "summary.json",
         "history.csv",
@@ -96,7 +97,7 @@ def test_save_writes_the_files_of_efgcut_run_and_load_run_reads_them_back(result
 
 def test_save_without_paraview_or_figures(result, tmp_path):
     folder = result.save(tmp_path / "lean", vtk=False, figures=False)
-    assert {p.name for p in folder.iterdir()} == {"summary.json", "history.csv", "run.log"}
+    assert {p.name for p in folder.iterdir()} - set(BOOKKEEPING) == {"summary.json", "history.csv", "run.log"}
 
 
 def test_load_run_of_an_unfinished_folder(tmp_path):
@@ -171,7 +172,10 @@ def test_contact_share_of_consecutive_chips_reaches_every_output(tmp_path):
     out = tmp_path / "sweep"
     with sweep_lock(out):
         (case,) = prepare_store(out, Sweep(base={"nodes": 1200, "chips": 2}, axes={"fibre_angle_deg": [45.0]}))
-    folder = result.save(out / "cases" / case["id"], vtk=False, figures=False)
+    # the sweep's own way into its case folder (save() refuses a sweep's folders)
+    from efgcut.runner import run_case
+
+    folder = run_case(efgcut.make_case(**settings), out / "cases" / case["id"], False, vtk=False, figures=False).folder
     assert json.loads((folder / "summary.json").read_text())["contact_share"] == result.contact_share
     assert efgcut.load_run(folder).contact_share == result.contact_share
     write_results(out)
