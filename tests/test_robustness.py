@@ -895,3 +895,44 @@ def test_runs_started_together_get_folders_of_their_own(tmp_path):
     folders = {run_case(nonlocal_, name, show_progress=False, vtk=False, unique=True).folder for _ in range(2)}
     assert len(folders) == 2 and all((f / "summary.json").exists() for f in folders)
     assert {f.name for f in folders} == {name.name, name.name + "-2"}
+
+
+# --- words that say what happened ----------------------------------------------------------
+
+
+def test_a_run_that_ends_without_a_chip_says_what_ended_it(capsys, tmp_path):
+    out = tmp_path / "short"
+    code, stdout, err = cli(capsys, "run", *TINY_ARGS, "--chips", "1", "--cut-length", "0.001", "--out", str(out))
+    assert code == 0, err
+    assert "NO chip: the cut ended by cut_length_mm" in stdout and "max_advance_mm" not in stdout.split("\n")[0]
+
+
+@pytest.mark.parametrize(
+    "args, fix",
+    [
+        (["run", "--set", "rake_deg="], "give one value, e.g. --set rake_deg=5"),
+        (["run", "--set", "weight="], "give one value, e.g. --set weight=cubic"),
+        (["sweep", "--rake", "0,,5"], "--rake 0,5,10"),
+        (["sweep", "--set", "failure_model=seed,"], "--set failure_model=seed,nonlocal"),
+    ],
+)
+def test_an_empty_value_gets_an_example_of_its_own_kind(capsys, args, fix):
+    code, _, err = cli(capsys, *args)
+    assert code == 2 and fix in err
+
+
+def test_a_singular_stiffness_names_the_setting_that_likely_caused_it(capsys, tmp_path):
+    code, _, err = cli(capsys, "run", *TINY_ARGS, "--set", "quadrature_order=1", "--out", str(tmp_path / "q"))
+    assert code == 2 and "'quadrature_order' = 1" in err and "d_max" not in err
+
+
+@pytest.mark.parametrize("inside", ["cases/x", "cases", "."])
+def test_a_sweep_inside_another_sweeps_folder_is_refused(capsys, tmp_path, inside):
+    outer = tmp_path / "outer"
+    code, _, err = cli(
+        capsys, "sweep", "--rake", "0", "--nodes", "300", "--set", "max_advance_mm=0.01", "--out", str(outer)
+    )
+    assert code == 0, err
+    target = outer / inside
+    code, _, err = cli(capsys, "sweep", "--rake", "5", "--nodes", "300", "--out", str(target / "inner"))
+    assert code == 2 and "inside the sweep folder" in err and not (target / "inner").exists()

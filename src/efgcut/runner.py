@@ -228,14 +228,20 @@ def _simulate(model, emit, show_progress: bool) -> SimulationResult:
 
 
 def _with_settings(err: SolverError, case: CuttingCase) -> SolverError:
-    """A failed factorisation of this model is most often a support too small for the cloud (the
-    stiffness is then singular or indefinite): name d_max and the solver next to the solver's own
-    message."""
+    """A failed factorisation of this model is most often an under-integrated stiffness (one
+    integration point per cell leaves zero-energy modes) or a support too small for the cloud (the
+    stiffness is then singular or indefinite): name the likely settings, in that order, next to the
+    solver's own message."""
     text = str(err)
-    if "d_max" in text:
+    if "d_max" in text or "quadrature_order" in text:
         return err
-    return SolverError(
-        f"{text.rstrip('.')}. With these settings the likely causes are setting 'd_max' (--dmax) = "
-        f"{case.d_max:g}, too small for the cloud (use 1.5 to 2), or linear_solver = "
-        f"'{case.linear_solver}' (try 'superlu')"
-    )
+    causes = []
+    if case.quadrature_order < 2:
+        causes.append(
+            f"setting 'quadrature_order' = {case.quadrature_order}, which under-integrates the stiffness "
+            "(one point per cell cannot hold a cell's deformation modes: use 2 or more)"
+        )
+    if case.d_max < 1.5 or not causes:
+        causes.append(f"setting 'd_max' (--dmax) = {case.d_max:g}, too small for the cloud (use 1.5 to 2)")
+    causes.append(f"linear_solver = '{case.linear_solver}' (try 'superlu')")
+    return SolverError(f"{text.rstrip('.')}. With these settings the likely causes are " + ", or ".join(causes))

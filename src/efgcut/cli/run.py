@@ -59,7 +59,9 @@ def run_settings(config: Path | None, set_: list[str], case_options: dict) -> di
 
 
 def _print_result(case, result, data: dict) -> None:
-    state = "chip complete" if result.chip_complete else "NO chip by max_advance_mm"
+    state = (
+        "chip complete" if result.chip_complete else f"NO chip: the cut ended by {describe_stop(result.stop_reason)}"
+    )
     if case.multi_chip:
         state = f"{len(result.chips)} chip(s), cut ended by {describe_stop(result.stop_reason)}"
     console.print(

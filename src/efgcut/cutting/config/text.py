@@ -9,6 +9,7 @@ from typing import get_origin
 
 from ...errors import EfgcutError
 from .case import OPTION_NAMES, CuttingCase
+from .metadata import choices
 
 #: Short option names accepted on the command line and in [sweep] tables: the CLI's option names.
 ALIASES = {**{option: name for name, option in OPTION_NAMES.items()}, "theta": "fibre_angle_deg"}
@@ -24,8 +25,24 @@ def canonical_key(key: str) -> str:
 def _items(key: str, text: str, what: str) -> list[str]:
     items = [t.strip() for t in str(text).split(",")]
     if any(not t for t in items):
-        raise EfgcutError(f"{what} for {key!r} is empty or has an empty item: {text!r}. Fix: give values like 0,5,10")
+        values = ",".join(choices(key)[:2]) or "0,5,10"
+        example = (
+            f"give values like --{OPTION_NAMES[key]} {values}"
+            if what == "sweep list" and key in OPTION_NAMES
+            else f"give values like --set {key}={values}"
+            if what == "sweep list"
+            else f"give one value, e.g. --set {key}={_example(key)}"
+        )
+        raise EfgcutError(f"{what} for {key!r} is empty or has an empty item: {text!r}. Fix: {example}")
     return items
+
+
+def _example(key: str) -> str:
+    """The setting's default as text (an example value that is valid), or 'VALUE'."""
+    default = CuttingCase.model_fields[key].default
+    if isinstance(default, tuple):
+        return ",".join(f"{v:g}" for v in default)
+    return "VALUE" if default is None else f"{default:g}" if isinstance(default, float) else str(default)
 
 
 def _typed(key: str, t: str, text: str, what: str):

@@ -9,8 +9,9 @@ import traceback
 from pathlib import Path
 
 from ...cutting.results import csv_values
-from ...errors import EfgcutError
+from ...errors import EfgcutError, FolderError
 from ...io.atomic import remove_stale_temporaries, write_json_atomic
+from ...runner import sweep_folder_above
 from ..grid import Sweep
 from .cluster import connect, run_on_cluster
 from .local import WorkerDied, run_locally
@@ -76,6 +77,12 @@ def run_sweep(
     cases total, done, failed, running and skipped as they change."""
     out = Path(out)
     sweep.check_size()
+    root = sweep_folder_above(out.resolve().parent)
+    if root is not None:
+        raise FolderError(
+            f"--out {out}: is inside the sweep folder {root}, whose case folders that sweep manages. "
+            "Fix: name a folder outside it"
+        )
     # connected first: an unreachable scheduler is a set-up error and leaves no folder behind
     client = connect(scheduler) if scheduler else None
     try:
