@@ -936,3 +936,45 @@ def test_a_sweep_inside_another_sweeps_folder_is_refused(capsys, tmp_path, insid
     target = outer / inside
     code, _, err = cli(capsys, "sweep", "--rake", "5", "--nodes", "300", "--out", str(target / "inner"))
     assert code == 2 and "inside the sweep folder" in err and not (target / "inner").exists()
+
+
+# --- the identity of a case ------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "axes", [{"rake": "0,-0"}, {"rake": "-0.0,0,0.0"}, {"nodes": "1190,1200"}, {"nodes": "1200,1190", "rake": "-0,0"}]
+)
+def test_values_that_name_one_case_make_one_case(axes):
+    sweep = build_sweep(None, axes, None)
+    assert len(sweep.cases()) == 1 and len(sweep.merged()) == sweep.n_cases - 1
+
+
+def test_a_toml_sweep_over_signed_zeros_is_one_case(tmp_path):
+    config = tmp_path / "s.toml"
+    config.write_text("[sweep]\nrake_deg = [-0.0, 0]\nclearance_deg = [3.0, 3]\n")
+    assert len(build_sweep(None, {}, config).cases()) == 1
+    assert make_case(rake_deg=-0.0).model_dump()["rake_deg"] == 0.0 and str(make_case(rake_deg=-0.0).rake_deg) == "0.0"
+
+
+def test_node_targets_that_build_other_clouds_stay_two_cases():
+    assert len(build_sweep(None, {"nodes": "1200,4000"}, None).cases()) == 2
+
+
+@pytest.mark.parametrize("edit", ["duplicate", "empty", "drop", "other-settings"])
+def test_a_sweep_file_whose_cases_do_not_follow_from_its_definition_is_refused(capsys, tmp_path, edit):
+    out = tmp_path / "edited"
+    args = ["sweep", "--rake", "0,5", "--nodes", "300", "--set", "max_advance_mm=0.002", "--out", str(out)]
+    code, _, err = cli(capsys, *args)
+    assert code == 0, err
+    meta = json.loads((out / "sweep.json").read_text())
+    if edit == "duplicate":
+        meta["cases"].append(meta["cases"][0])
+    elif edit == "empty":
+        meta["cases"] = []
+    elif edit == "drop":
+        meta["cases"].pop()
+    else:
+        meta["cases"][0]["settings"]["friction"] = 0.1
+    (out / "sweep.json").write_text(json.dumps(meta))
+    code, _, err = cli(capsys, *args)
+    assert code == 2 and "is not the one its definition gives" in err

@@ -52,6 +52,8 @@ def sweep(
     if scheduler is not None:
         check_scheduler_address(scheduler)
     definition = build_sweep(study, axes_text, config, max_cases=max_cases)
+    for swept, kept in definition.merged():
+        say(f"note: {_settings_text(swept)} is the same case as {_settings_text(kept)}: it runs once")
     if folder is None:
         digest = hashlib.sha1(json.dumps(definition.definition(), sort_keys=True).encode()).hexdigest()[:8]
         folder = Path("sweeps") / f"{study or 'sweep'}-{digest}"
@@ -60,6 +62,10 @@ def sweep(
             folder, definition, jobs=jobs, scheduler=scheduler, vtk=vtk, retry_failed=retry_failed, on_progress=show
         )
     _print_outcome(rows, folder)
+
+
+def _settings_text(settings: dict) -> str:
+    return ", ".join(f"{k}={v}" for k, v in settings.items())
 
 
 @contextmanager

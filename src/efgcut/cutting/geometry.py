@@ -103,22 +103,42 @@ class Workpiece:
         return (np.abs(p[:, 1] - self.y_cut) < self.boundary_tol) & (p[:, 0] <= self.x_tip + self.boundary_tol)
 
 
+#: The settings that fix the grid lines (grid_lines): with `nodes`, all that fixes the cloud.
+GRID_SETTINGS = (
+    "depth_mm",
+    "length_mm",
+    "height_mm",
+    "tool_start_mm",
+    "fine_behind_mm",
+    "fine_ahead_mm",
+    "fine_below_mm",
+    "grading",
+    "rake_deg",
+    "step_face",
+)
+
+
 def build_workpiece(case: CuttingCase, h_fine: float | None = None) -> Workpiece:
-    """Workpiece with about case.nodes nodes (h_fine, the finest cell size in mm, found by bisection
-    on the node count, which follows from the grid lines without building the cloud)."""
-    if h_fine is None:
-        lo, hi = case.depth_mm / 200.0, case.depth_mm
-        best = None
-        for _ in range(60):
-            mid = np.sqrt(lo * hi)
-            n = node_count(*grid_lines(case, mid))
-            if best is None or abs(n - case.nodes) < abs(best[1] - case.nodes):
-                best = (mid, n)
-            if abs(n - case.nodes) <= 0.01 * case.nodes or hi / lo < 1 + 1e-9:
-                break
-            lo, hi = (mid, hi) if n > case.nodes else (lo, mid)
-        h_fine = best[0]
-    return _workpiece(case, h_fine)
+    """Workpiece with about case.nodes nodes (h_fine, the finest cell size in mm, by default
+    `finest_spacing(case)`)."""
+    return _workpiece(case, finest_spacing(case) if h_fine is None else h_fine)
+
+
+def finest_spacing(case: CuttingCase) -> float:
+    """The finest cell size (mm) of the cloud built for case.nodes: found by bisection on the node
+    count, which follows from the grid lines without building the cloud. Two node counts that give
+    the same spacing build the same cloud."""
+    lo, hi = case.depth_mm / 200.0, case.depth_mm
+    best = None
+    for _ in range(60):
+        mid = np.sqrt(lo * hi)
+        n = node_count(*grid_lines(case, mid))
+        if best is None or abs(n - case.nodes) < abs(best[1] - case.nodes):
+            best = (mid, n)
+        if abs(n - case.nodes) <= 0.01 * case.nodes or hi / lo < 1 + 1e-9:
+            break
+        lo, hi = (mid, hi) if n > case.nodes else (lo, mid)
+    return float(best[0])
 
 
 def grid_lines(case: CuttingCase, h: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:

@@ -57,12 +57,11 @@ def estimated_nodes(case: CuttingCase) -> tuple[float, float]:
     """(nodes the cloud will have, most nodes this depth allows). The cloud's finest spacing is
     searched between depth / 200 and depth (cutting/geometry.py), so the depth bounds the count
     from both sides whatever nodes asks for."""
-    fewest, most = _node_bounds(tuple((k, getattr(case, k)) for k in _GEOMETRY))
+    fewest, most = _node_bounds(tuple((k, getattr(case, k)) for k in geometry.GRID_SETTINGS))
     return min(max(float(case.nodes), fewest), most), most
 
 
-# the settings that fix the grid lines (cutting.geometry.grid_lines)
-_GEOMETRY = (
+geometry.GRID_SETTINGS = (
     "depth_mm",
     "length_mm",
     "height_mm",

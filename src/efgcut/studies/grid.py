@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import itertools
 import json
@@ -9,8 +10,9 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..cutting.config import LIMIT_SETTINGS, canonical_key, make_case, parse_values
+from ..cutting.config import LIMIT_SETTINGS, CuttingCase, canonical_key, make_case, parse_values
 from ..cutting.config.text import is_table_setting, unique_values
+from ..cutting.geometry import GRID_SETTINGS, finest_spacing
 from ..cutting.resources import check_resources
 from ..errors import EfgcutError
 
@@ -79,18 +81,40 @@ class Sweep:
                 out.append(settings)
         return out
 
+    def merged(self) -> list[tuple[dict, dict]]:
+        """(settings, the settings of the case they duplicate) for each combination of the axes
+        that is a case already listed (e.g. two node targets that build the same cloud): run once."""
+        keys = list(self.axes)
+        first: dict[str, dict] = {}
+        out = []
+        for values in itertools.product(*(self.axes[k] for k in keys)):
+            swept = dict(zip(keys, values))
+            kept = first.setdefault(case_id({**self.base, **swept}), swept)
+            if kept is not swept:
+                out.append((swept, kept))
+        return out
+
     def definition(self) -> dict:
         return {"base": self.base, "axes": self.axes}
 
 
 def case_id(settings: dict) -> str:
-    """A stable folder name: readable swept values plus a hash of every setting."""
+    """A stable folder name: readable swept values plus a hash of every setting that changes the
+    result. The resource limits bound a run but do not change its result; `nodes` is a target,
+    so it enters as the cloud it builds (two targets that build the same cloud are one case)."""
     c = make_case(**settings)
-    # the resource limits bound a run but do not change its result: not part of its identity
-    digest = hashlib.sha1(
-        json.dumps(c.model_dump(mode="json", exclude=set(LIMIT_SETTINGS)), sort_keys=True).encode()
-    ).hexdigest()[:10]
+    identity = c.model_dump(mode="json", exclude={*LIMIT_SETTINGS, "nodes"})
+    identity["cloud_finest_cell_mm"] = _finest_cell(tuple(getattr(c, k) for k in (*GRID_SETTINGS, "nodes")))
+    digest = hashlib.sha1(json.dumps(identity, sort_keys=True).encode()).hexdigest()[:10]
     return f"rake{c.rake_deg:g}-theta{c.fibre_angle_deg:g}-{digest}"
+
+
+@functools.lru_cache(maxsize=4096)
+def _finest_cell(cloud: tuple) -> str:
+    """The finest cell of the cloud these settings build, as stable text (GRID_SETTINGS + nodes)."""
+    # validated already as part of its case: only the grid's settings are read
+    case = CuttingCase.model_construct(**dict(zip((*GRID_SETTINGS, "nodes"), cloud)))
+    return f"{finest_spacing(case):.12g}"
 
 
 def build_sweep(study: str | None, axes_text: dict[str, str], config: Path | None, max_cases: int = MAX_CASES) -> Sweep:

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 from typing import Annotated, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from ...errors import ResourceError, SettingError
 from ...material.library import MATERIALS
@@ -448,6 +448,16 @@ class CuttingCase(BaseModel):
         json_schema_extra=_unit("h"),
         description="refuse a case whose estimated run time is above this",
     )
+
+    @field_validator("*", mode="after")
+    @classmethod
+    def _no_negative_zero(cls, value):
+        """-0.0 is 0.0: one value, one case and one case id (a sweep over rake 0,-0 runs once)."""
+        if isinstance(value, float):
+            return value + 0.0
+        if isinstance(value, tuple):
+            return tuple(v + 0.0 if isinstance(v, float) else v for v in value)
+        return value
 
     @model_validator(mode="after")
     def _check(self) -> CuttingCase:

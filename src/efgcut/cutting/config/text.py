@@ -91,8 +91,11 @@ def parse_setting(key: str, text: str) -> tuple[str, object]:
 
 
 def unique_values(values: list) -> list:
+    """values in order, each once; -0.0 is 0.0 (a float that is 0 is one value)."""
     seen, out = set(), []
     for v in values:
+        if isinstance(v, float):
+            v += 0.0
         marker = json.dumps(v, sort_keys=True)
         if marker not in seen:
             seen.add(marker)

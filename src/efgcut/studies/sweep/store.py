@@ -95,6 +95,12 @@ def prepare_store(out: Path, sweep: Sweep) -> list[dict]:
                 f"--out {out} holds a different sweep (axes {old['definition'].get('axes')}); "
                 "results are not mixed. Fix: use another folder, or repeat that sweep's command to resume it"
             )
+        if _normalise(old["cases"]) != _normalise(cases):
+            raise FolderError(
+                f"{path}: its list of cases is not the one its definition gives (edited by hand, or a "
+                "duplicated or missing case), so its results cannot be trusted to be that sweep's. Fix: "
+                f"use another --out folder, or remove {SWEEP_FILE} to start the sweep there afresh"
+            )
         _discard_damaged_results(out, old["cases"])
         return old["cases"]
     foreign = [p.name for p in out.iterdir() if p.name != LOCK_FILE and not is_temporary(p)]
