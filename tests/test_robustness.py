@@ -21,6 +21,7 @@ import pytest
 import efgcut
 from efgcut import cli as efgcut_cli
 from efgcut.cutting.config import CuttingCase, allowed_range, derived_table, make_case
+from efgcut.cutting.model import build_model
 from efgcut.cutting.resources import check_resources, estimate
 from efgcut.errors import (
     EfgcutError,
@@ -189,8 +190,9 @@ def test_a_fine_zone_shorter_than_the_finest_cell_is_blamed_on_itself(name, dept
     [
         ({"nodes": 5_000_000}, "nodes"),
         ({"depth_mm": 1e-6}, "depth_mm"),
-        # the seed model: the default one refuses its failure length beyond this depth first (below)
-        ({"depth_mm": 1e-3, "failure_model": "seed"}, "depth_mm"),
+        # the seed model: the default one refuses its failure length beyond this depth first (below);
+        # an increment that resolves the chip at this depth (the default one is refused first)
+        ({"depth_mm": 1e-3, "failure_model": "seed", "increment_mm": 5e-5}, "depth_mm"),
         ({"depth_mm": 1e-308}, "depth_mm"),
         ({"nodes": 400_000, "quadrature_order": 10}, "nodes"),
         ({"nodes": 300_000, "d_max": 5.0}, "nodes"),
@@ -227,13 +229,16 @@ def test_the_resource_check_comes_before_anything_is_built_in_a_run_and_a_sweep(
         build_sweep(None, {"nodes": "300,20000", "max_memory_mb": "200"}, None)
 
 
-def test_constructing_a_case_reads_no_host_file_and_builds_no_grid(monkeypatch):
+def test_constructing_a_case_reads_no_host_file_and_builds_no_cells(monkeypatch):
+    """Validation is arithmetic on the settings (the finest cell a cloud will have counts grid
+    lines): it reads nothing of the host and builds no cells, so a case is valid or not on every
+    machine alike."""
     import builtins
 
     import efgcut.cutting.geometry
 
     def refuse(*args, **kwargs):
-        raise AssertionError("constructing a case touched the host or built a grid")
+        raise AssertionError("constructing a case touched the host or built cells")
 
     for owner, name in [
         (builtins, "open"),
@@ -241,12 +246,12 @@ def test_constructing_a_case_reads_no_host_file_and_builds_no_grid(monkeypatch):
         (os, "sysconf"),
         (Path, "read_text"),
         (Path, "open"),
-        (efgcut.cutting.geometry, "grid_lines"),
-        (efgcut.cutting.geometry, "node_count"),
         (efgcut.cutting.geometry, "build_workpiece"),
+        (efgcut.cutting.geometry, "structured_cells"),
     ]:
         monkeypatch.setattr(owner, name, refuse)
-    for settings in ({}, {"nodes": 5_000_000}, {"depth_mm": 1e-3, "failure_model": "seed"}, {"fibre_angle_deg": 0}):
+    tiny_depth = {"depth_mm": 1e-3, "failure_model": "seed", "increment_mm": 5e-5}
+    for settings in ({}, {"nodes": 5_000_000}, tiny_depth, {"fibre_angle_deg": 0}):
         # valid cases, some of which check_resources refuses on any machine
         case = make_case(**settings)
         assert CuttingCase(**settings) == case
@@ -978,3 +983,58 @@ def test_a_sweep_file_whose_cases_do_not_follow_from_its_definition_is_refused(c
     (out / "sweep.json").write_text(json.dumps(meta))
     code, _, err = cli(capsys, *args)
     assert code == 2 and "is not the one its definition gives" in err
+
+
+# --- validation that cannot be skipped, and combinations that make a case meaningless ------------
+
+
+@pytest.mark.parametrize(
+    "update, setting",
+    [({"depth_mm": -0.2}, "depth_mm"), ({"rake_deg": 80.0}, "rake_deg"), ({"nodes": 10}, "nodes")],
+)
+def test_a_case_changed_without_validation_is_refused_when_built(update, setting):
+    case = make_case(**TINY).model_copy(update=update)  # pydantic's model_copy does not validate
+    with pytest.raises(SettingError) as err:
+        build_model(case)
+    assert err.value.setting == setting
+    with pytest.raises(SettingError):
+        efgcut.simulate(CuttingCase.model_construct(**{**TINY, **update}))
+
+
+@pytest.mark.parametrize(
+    "settings, setting, words",
+    [
+        ({"rake_deg": 45.0, "clearance_deg": 44.9}, "clearance_deg", "tool wedge"),
+        ({"rake_deg": 30.0, "clearance_deg": 41.0}, "clearance_deg", "tool wedge"),
+        ({"increment_mm": 0.5}, "increment_mm", "skip its formation"),
+        ({"increment_mm": 0.05, "depth_mm": 0.1}, "increment_mm", "skip its formation"),
+        ({"failure_length_mm": 1e-9}, "failure_length_mm", "finest cell"),
+        ({"failure_length_mm": 1e-5, "nodes": 1200}, "failure_length_mm", "finest cell"),
+    ],
+)
+def test_combinations_that_make_a_case_meaningless_are_refused_by_name(settings, setting, words):
+    with pytest.raises(SettingError) as err:
+        make_case(**settings)
+    assert err.value.setting == setting and words in str(err.value)
+
+
+def test_the_limits_of_those_combinations_admit_the_paper_grid_and_small_depths():
+    for rake in (0.0, 5.0, 10.0):
+        make_case(rake_deg=rake, clearance_deg=10.0)
+    make_case(depth_mm=0.01, failure_model="seed")  # the default increment is a 20th of it
+    make_case(nodes=300)  # the default failure length on the coarsest cloud
+
+
+def test_the_time_estimate_counts_the_chips_and_the_solver_is_checked_before_a_build(monkeypatch):
+    from efgcut.cutting import resources
+
+    one = resources.estimate(make_case())["hours"]
+    assert resources.estimate(make_case(chips=5))["hours"] == pytest.approx(5 * one)
+    assert resources.estimate(make_case(cut_length_mm=0.6))["hours"] == pytest.approx(3 * one)
+    hours = resources.estimate(make_case(chips=100))["hours"]
+    with pytest.raises(ResourceError, match="100 chip"):
+        check_resources(make_case(chips=100, max_hours=hours / 2))
+    monkeypatch.setattr("efgcut.solver.linear.backend_available", lambda name: name == "superlu")
+    with pytest.raises(SettingError) as err:
+        check_resources(make_case(linear_solver="cholmod"))
+    assert err.value.setting == "linear_solver"

@@ -23,7 +23,7 @@ from ..discretisation import polygon_areas
 from ..material import OrthotropicMaterial, RotatedMaterial
 from ..solver import FixedPattern
 from ..solver.threads import with_serial_openblas
-from .config import CuttingCase
+from .config import CuttingCase, make_case
 from .failure import CuttingZone, FailureModel, build_cutting_zone, build_failure
 from .geometry import Workpiece, build_workpiece
 from .resources import check_resources
@@ -78,7 +78,10 @@ class CuttingModel:
 def build_model(case: CuttingCase) -> CuttingModel:
     """Everything that does not change during the simulation, in named steps: the workpiece and its
     region, the supports, the tool, the contact points, the sparsity pattern, the cutting zone and
-    the failure model. A case too large for this computer is refused before anything is built."""
+    the failure model. The case is validated again (one made with `model_copy(update=...)` or
+    `model_construct` skipped it), and a case too large for this computer is refused, before
+    anything is built."""
+    case = make_case(**case.model_dump())
     check_resources(case)  # with the estimate and the limit in the message
     timings: dict[str, float] = {}
     t0 = time.perf_counter()

@@ -16,8 +16,8 @@ import os
 from pathlib import Path
 
 from ..errors import ResourceError
-from . import geometry
-from .config import OPTION_NAMES, CuttingCase
+from ..solver import resolve_backend
+from .config import OPTION_NAMES, CuttingCase, grid
 from .config.case import fine_zone_cells
 
 BASE_MB, MB_PER_NODE, MB_PER_POINT = 100.0, 0.0152, 0.0033
@@ -53,26 +53,23 @@ def theta_cost_factor(theta_deg: float) -> float:
     return 20.0 if theta < 7.5 else 2.0 if theta < 22.5 else 1.0
 
 
+def expected_chips(case: CuttingCase) -> float:
+    """The chips a run is expected to cut, for its time: those asked for, or, cutting to a length,
+    one per depth of cut of advance (a chip takes about a depth of cut of the layer); each costs
+    about as much as the first (docs/benchmarks.md)."""
+    if case.chips is not None:
+        return float(case.chips)
+    if case.cut_length_mm is not None:
+        return max(1.0, math.ceil(case.cut_length_mm / case.depth_mm))
+    return 1.0
+
+
 def estimated_nodes(case: CuttingCase) -> tuple[float, float]:
     """(nodes the cloud will have, most nodes this depth allows). The cloud's finest spacing is
     searched between depth / 200 and depth (cutting/geometry.py), so the depth bounds the count
     from both sides whatever nodes asks for."""
-    fewest, most = _node_bounds(tuple((k, getattr(case, k)) for k in geometry.GRID_SETTINGS))
+    fewest, most = _node_bounds(tuple((k, getattr(case, k)) for k in grid.GRID_SETTINGS))
     return min(max(float(case.nodes), fewest), most), most
-
-
-geometry.GRID_SETTINGS = (
-    "depth_mm",
-    "length_mm",
-    "height_mm",
-    "tool_start_mm",
-    "fine_behind_mm",
-    "fine_ahead_mm",
-    "fine_below_mm",
-    "grading",
-    "rake_deg",
-    "step_face",
-)
 
 
 @functools.lru_cache(maxsize=256)
@@ -81,12 +78,12 @@ def _node_bounds(settings: tuple) -> tuple[float, float]:
     fewest = fine_zone_cells(case, case.depth_mm)
     if fewest > _COUNT_EXACTLY_BELOW:
         return fewest, math.inf
-    fewest = float(geometry.node_count(*geometry.grid_lines(case, case.depth_mm)))
+    fewest = float(grid.node_count(*grid.grid_lines(case, case.depth_mm)))
     finest = case.depth_mm / 200.0
     if fine_zone_cells(case, finest) > _COUNT_EXACTLY_BELOW:
         most = fine_zone_cells(case, finest)
     else:
-        most = float(geometry.node_count(*geometry.grid_lines(case, finest)))
+        most = float(grid.node_count(*grid.grid_lines(case, finest)))
     return fewest, most
 
 
@@ -96,8 +93,10 @@ def estimate(case: CuttingCase) -> dict:
     points = 0.95 * nodes * case.quadrature_order**2
     support = (case.d_max / 1.5) ** 2
     memory = BASE_MB + support * (MB_PER_NODE * nodes + MB_PER_POINT * points)
+    chips = expected_chips(case)
     seconds = (
         SECONDS_AT_DEFAULT
+        * chips
         * theta_cost_factor(case.fibre_angle_deg)
         * support
         * (nodes / DEFAULT_NODES) ** 1.2
@@ -109,6 +108,7 @@ def estimate(case: CuttingCase) -> dict:
         "integration_points": points,
         "memory_mb": memory,
         "hours": seconds / 3600.0,
+        "chips": chips,
         "memory_limit_mb": case.max_memory_mb or 0.8 * machine_memory_mb(),
     }
 
@@ -146,10 +146,13 @@ def check_resources(case: CuttingCase) -> None:
             option=OPTION_NAMES.get(culprit),
         )
     if e["hours"] > case.max_hours:
+        chips = f", {e['chips']:g} chip(s)" if e["chips"] > 1 else ""
         raise ResourceError(
             "nodes",
             f"the case would run for about {e['hours']:,.3g} h ({_big(e['nodes'])} nodes, "
-            f"quadrature_order {case.quadrature_order}); the limit max_hours is {case.max_hours:g} h",
-            "use fewer nodes or a lower quadrature_order, or raise max_hours (--set max_hours=...)",
+            f"quadrature_order {case.quadrature_order}{chips}); the limit max_hours is {case.max_hours:g} h",
+            "use fewer nodes, chips or a lower quadrature_order, or raise max_hours (--set max_hours=...)",
             option="nodes",
         )
+    # the solver is the host's too: one that is not installed is refused here, not after the build
+    resolve_backend(case.linear_solver, symmetric=case.integration != "vci")

@@ -11,8 +11,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..cutting.config import LIMIT_SETTINGS, CuttingCase, canonical_key, make_case, parse_values
+from ..cutting.config.grid import GRID_SETTINGS, finest_spacing
 from ..cutting.config.text import is_table_setting, unique_values
-from ..cutting.geometry import GRID_SETTINGS, finest_spacing
 from ..cutting.resources import check_resources
 from ..errors import EfgcutError
 

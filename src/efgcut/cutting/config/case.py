@@ -19,6 +19,7 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator, model_valida
 
 from ...errors import ResourceError, SettingError
 from ...material.library import MATERIALS
+from .grid import finest_spacing
 
 _PAPER = MATERIALS["ud-gfrp"]
 
@@ -466,8 +467,9 @@ class CuttingCase(BaseModel):
             _check_strength_table,
             _check_fine_zone,
             _check_cloud_size,
+            _check_failure,  # before the increment: at a tiny depth its fix (a deeper cut) cures both
+            _check_failure_length,
             _check_solution,
-            _check_failure,
         ):
             check(self)
         return self
@@ -590,6 +592,15 @@ def _chips_wanted(case: CuttingCase) -> tuple[float, str]:
 # --- checks that relate two settings (the ranges of one are declared on its field) -----------
 
 
+#: The thinnest tool wedge (90 - rake - clearance, deg) a case may have: cutting tools have 40 deg
+#: and more; below this the wedge is a blade that penalty contact at discrete points cannot hold.
+MIN_WEDGE_DEG = 20.0
+#: Increments the tool takes at least over one depth of cut (the chip forms within a fraction of it).
+MIN_INCREMENTS_PER_DEPTH = 10
+#: The finest cell may be at most this many failure lengths (below, the average is local).
+MAX_CELLS_PER_FAILURE_LENGTH = 20
+
+
 def _bad(setting: str, problem: str, fix: str) -> None:
     raise SettingError(setting, problem, fix, option=OPTION_NAMES.get(setting))
 
@@ -600,6 +611,15 @@ def _check_tool(c: CuttingCase) -> None:
             "depth_mm",
             f"depth of cut {c.depth_mm:g} mm must be below the workpiece height {c.height_mm:g} mm",
             "use a smaller depth or a taller workpiece (height_mm)",
+        )
+    wedge = 90.0 - c.rake_deg - c.clearance_deg
+    if wedge < MIN_WEDGE_DEG:
+        _bad(
+            "clearance_deg",
+            f"rake {c.rake_deg:g} deg and clearance {c.clearance_deg:g} deg leave a tool wedge of {wedge:g} deg "
+            f"(90 - rake - clearance), less than {MIN_WEDGE_DEG:g} deg: a blade that thin passes between the "
+            "workpiece's contact points instead of cutting",
+            f"use a clearance of at most {90.0 - MIN_WEDGE_DEG - c.rake_deg:g} deg at this rake, or a smaller rake",
         )
     if c.edge_radius_mm > c.depth_mm:
         _bad(
@@ -691,6 +711,14 @@ def _check_cloud_size(c: CuttingCase) -> None:
 
 
 def _check_solution(c: CuttingCase) -> None:
+    if c.increment_mm > c.depth_mm / MIN_INCREMENTS_PER_DEPTH:
+        _bad(
+            "increment_mm",
+            f"the increment {c.increment_mm:g} mm is more than a {MIN_INCREMENTS_PER_DEPTH}th of the depth of cut "
+            f"{c.depth_mm:g} mm: the chip forms within a fraction of one depth of advance, so one increment would "
+            "skip its formation and report the force of a tool pushed into the material at once",
+            f"use at most {c.depth_mm / MIN_INCREMENTS_PER_DEPTH:g} mm (default 0.0005)",
+        )
     if not c.max_advance_mm > c.increment_mm:
         _bad(
             "increment_mm",
@@ -710,6 +738,22 @@ def _check_solution(c: CuttingCase) -> None:
             "min_increment_mm",
             f"{c.min_increment_mm:g} mm must be <= increment_mm {c.increment_mm:g} mm",
             "leave it unset (increment_mm / 1024)",
+        )
+
+
+def _check_failure_length(c: CuttingCase) -> None:
+    """A failure length below the cloud's resolution averages nothing (and its auxiliary grid would
+    not fit in memory): refused against the finest cell the cloud will have (pure arithmetic on the
+    settings: `config.grid.finest_spacing` counts grid lines, it builds no cloud)."""
+    if c.failure_model != "nonlocal":
+        return
+    h = finest_spacing(c)
+    if c.failure_length_mm < h / MAX_CELLS_PER_FAILURE_LENGTH:
+        _bad(
+            "failure_length_mm",
+            f"{c.failure_length_mm:g} mm is below a {MAX_CELLS_PER_FAILURE_LENGTH}th of the cloud's finest cell "
+            f"({h:.3g} mm at nodes {c.nodes:,}): an average over it is the local stress",
+            f"use at least {h / MAX_CELLS_PER_FAILURE_LENGTH:.3g} mm, or failure_model = 'seed' for local stresses",
         )
 
 

@@ -20,20 +20,13 @@ from .store import case_status, collect, event, prepare_store, sweep_lock, write
 
 def expected_cost(settings: dict) -> float:
     """A relative run-time estimate, used only to start the longest cases first (a sweep's wall
-    time is at least its longest case; started last, that case would run alone at the end).
-    Time grows a little faster than the node count; fibres near the cutting direction fail in long
-    shear cascades of re-equilibrations; each chip after the first costs about as much again (it
-    forms in broken material: fewer re-equilibrations, more contact changes). The factors are
-    measured: docs/benchmarks.md, "Studies and output"."""
-    from ...cutting.config import CuttingCase
-    from ...cutting.resources import theta_cost_factor
+    time is at least its longest case; started last, that case would run alone at the end): the
+    run time that `efgcut.cutting.resources.estimate` expects of the case (its nodes, fibre angle,
+    support, quadrature and chips; docs/benchmarks.md)."""
+    from ...cutting.config import make_case
+    from ...cutting.resources import estimate
 
-    defaults = CuttingCase.model_fields
-    nodes = float(settings.get("nodes", defaults["nodes"].default))
-    cascade = theta_cost_factor(settings.get("fibre_angle_deg", defaults["fibre_angle_deg"].default))
-    chips = settings.get("chips")
-    extra = (min(int(chips), 20) - 1) if chips else (5 if settings.get("cut_length_mm") else 0)
-    return cascade * (nodes / 9288.0) ** 1.1 * (1 + extra)
+    return estimate(make_case(**settings))["hours"]
 
 
 def run_one(settings: dict, folder: str, vtk: bool = False) -> dict:
