@@ -32,6 +32,7 @@ from ..solver import PatternSolver, factorize
 from ..solver.lowrank import LowRankSolver
 from .failure import DamageState, StiffnessChange, stiffness_change
 from .model import CuttingModel
+from .tool import TOOL_PARTS
 
 # A failure check's damage terms go into the low-rank update only while they are few: each one
 # costs an extra right-hand side, against a numeric refactorisation, and every later solve
@@ -78,6 +79,40 @@ class Counters:
 
 
 @dataclass(frozen=True)
+class PartForces:
+    """A converged state's contact forces split by the part of the tool (`ToolPart`; rows in the
+    order of TOOL_PARTS: rake face, edge, clearance face) that each contact point touches."""
+
+    cutting: tuple[float, float, float] = (0.0, 0.0, 0.0)  # Fc per part, N/mm
+    thrust: tuple[float, float, float] = (0.0, 0.0, 0.0)  # Ft per part, N/mm
+    active: tuple[int, int, int] = (0, 0, 0)  # active contact points per part
+
+    @classmethod
+    def of(cls, response: ContactResponse, part: np.ndarray) -> PartForces:
+        """From a contact response and the tool part (n,) of each of its points (inactive points
+        carry no force)."""
+        n = len(TOOL_PARTS)
+        fc = np.bincount(part, weights=response.force[:, 0], minlength=n)
+        ft = -np.bincount(part, weights=response.force[:, 1], minlength=n)
+        active = np.bincount(part[response.status != OPEN], minlength=n)
+        return cls(tuple(map(float, fc)), tuple(map(float, ft)), tuple(map(int, active)))
+
+    def row(self) -> dict:
+        """The history.csv columns of PART_COLUMNS."""
+        values = (*self.cutting, *self.thrust, *self.active)
+        return dict(zip(PART_COLUMNS, values, strict=True))
+
+
+#: history.csv's columns of the forces by tool part (PartForces.row fills them): Fc per part,
+#: Ft per part (each set sums to Fc / Ft), the active contact points per part.
+PART_COLUMNS = (
+    *(f"Fc_{name}_N_per_mm" for name in TOOL_PARTS),
+    *(f"Ft_{name}_N_per_mm" for name in TOOL_PARTS),
+    *(f"contacts_{name}" for name in TOOL_PARTS),
+)
+
+
+@dataclass(frozen=True)
 class State:
     """A converged state (or the start): all that the next increment needs."""
 
@@ -90,6 +125,8 @@ class State:
     n_active: int = 0
     n_stick: int = 0
     n_slip: int = 0
+    #: the forces split by the part of the tool that carries them (`PartForces`)
+    parts: PartForces = PartForces()
 
     @property
     def modes(self) -> np.ndarray:
@@ -116,6 +153,7 @@ class Residual:
     response: ContactResponse
     r: np.ndarray  # K u - f_c
     f_ext: np.ndarray  # f_c, the contact forces on the nodal parameters
+    part: np.ndarray  # (n_slaves,) the tool part (ToolPart) of each contact point
 
 
 @dataclass(frozen=True)
@@ -127,6 +165,7 @@ class NewtonResult:
     response: ContactResponse
     iterations: int
     relative_residual: float
+    part: np.ndarray  # (n_slaves,) the tool part of each contact point
 
 
 class TangentStrategy(Protocol):
@@ -274,7 +313,7 @@ class Equilibrium:
         f_ext = m.slave_rows.T @ resp.force.ravel()
         r = self.K @ u - f_ext
         self.counters.times["contact"] += time.perf_counter() - t
-        return Residual(x, resp, r, f_ext)
+        return Residual(x, resp, r, f_ext, q.part)
 
     def solve(self, base, u0: np.ndarray, advance: float) -> NewtonResult:
         """Full Newton from u0 to a relative residual below case.newton_rtol (at least one
@@ -291,7 +330,7 @@ class Equilibrium:
                 raise NewtonFailure(f"non-finite residual at iteration {it}")
             first = norm if first is None else first
             if it > 0 and norm <= case.newton_rtol * scale:
-                return NewtonResult(u, res.x, res.response, it, norm / scale)
+                return NewtonResult(u, res.x, res.response, it, norm / scale, res.part)
             if it == case.max_newton_iterations:
                 raise NewtonFailure(f"no convergence in {it} iterations (relative residual {norm / scale:.2e})")
             if it > 3 and norm > 1e6 * max(first, floor):
@@ -424,5 +463,6 @@ def solve_increment(
         n_active=int((resp.status != OPEN).sum()),
         n_stick=int((resp.status == STICK).sum()),
         n_slip=int((resp.status == SLIP).sum()),
+        parts=PartForces.of(resp, sol.part),
     )
     return Increment(state, eq, K, iterations, sol.relative_residual, loops, chip, damage, resp)

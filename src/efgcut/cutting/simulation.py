@@ -29,6 +29,7 @@ from ..solver.threads import with_serial_openblas
 from .chips import ChipRecord, chip_points, cut_chip
 from .config import CuttingCase
 from .equilibrium import (
+    PART_COLUMNS,
     Counters,
     Equilibrium,
     Increment,
@@ -117,6 +118,7 @@ HISTORY_COLUMNS = (
     "Fc_N_per_mm",
     "Ft_N_per_mm",
     "chips",
+    *PART_COLUMNS,
 )
 
 
@@ -135,6 +137,7 @@ def history_row(
         "Fc_N_per_mm": state.forces[0],
         "Ft_N_per_mm": state.forces[1],
         "chips": chips,
+        **state.parts.row(),
     }
     return {name: row[name] for name in HISTORY_COLUMNS}
 

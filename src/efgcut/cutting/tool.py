@@ -5,24 +5,52 @@ From the tip the rake face runs in direction (-sin gamma, cos gamma) and the cle
 it is the wedge shrunk by rho and then grown by rho (a Minkowski sum with a disc), which rounds
 the tip with an arc tangent to both faces and leaves the faces where they were. Its signed
 distance is exact: negative inside the tool.
+
+A query also says which part of the tool each point is nearest (`ToolPart`: the rake face, the
+rounded edge, the clearance face), so that a contact force can be booked to the part that carries
+it; the contact law itself knows nothing of parts.
 """
 
 from __future__ import annotations
 
+import enum
 from dataclasses import dataclass, replace
 
 import numpy as np
 
 
+class ToolPart(enum.IntEnum):
+    """The part of the tool a point's gap and normal refer to (`ToolQuery.part`)."""
+
+    RAKE = 0  # the rake face
+    EDGE = 1  # the rounded cutting edge (none on a sharp tool)
+    FLANK = 2  # the clearance (flank) face
+
+    @property
+    def label(self) -> str:
+        """Its name in the outputs' column and key names."""
+        return self.name.lower()
+
+
+#: The parts in the order of ToolPart's values (the rows of a per-part array).
+TOOL_PARTS = tuple(p.label for p in ToolPart)
+
+
 @dataclass(frozen=True)
 class ToolQuery:
-    """Signed distance (mm, < 0 inside), outward unit normal (n, 2), and the normal's derivative
-    d n / d x (n, 2, 2), non-zero on the rounded edge only."""
+    """Signed distance (mm, < 0 inside), outward unit normal (n, 2), the normal's derivative
+    d n / d x (n, 2, 2), non-zero on the rounded edge only, and the part of the tool (n,) (a
+    `ToolPart` value) the distance and normal belong to."""
 
     gap: np.ndarray
     normal: np.ndarray
     dnormal: np.ndarray
-    on_edge: np.ndarray
+    part: np.ndarray
+
+    @property
+    def on_edge(self) -> np.ndarray:
+        """(n,) bool: on the rounded edge (never for a sharp tool)."""
+        return self.part == ToolPart.EDGE
 
 
 @dataclass(frozen=True)
@@ -68,7 +96,12 @@ class RigidTool:
     def query(self, points: np.ndarray, advance: float, below: np.ndarray | None = None) -> ToolQuery:
         """Signed distance to the tool and its gradient at (n, 2) points, tool advanced by `advance`.
         below: (n,) points of the material under the cutting plane (the surfaces a removed chip
-        leaves on the machined surface), which see the edge rounded to passing_radius."""
+        leaves on the machined surface), which see the edge rounded to passing_radius.
+
+        The part: inside the (shrunk) wedge the face whose normal is used (the nearer face line),
+        outside it the face whose flat part is nearest, or the edge where the nearest point is on
+        the arc. A sharp tool has no edge: a below point on the passing arc belongs to the face
+        whose normal is nearer the arc's normal there."""
         q = np.asarray(points, float) - self.apex(advance)
         normals = np.stack([self.rake_normal, self.clearance_normal])  # (2 faces, 2)
         dirs = np.stack([self.rake_dir, self.clearance_dir])
@@ -93,20 +126,26 @@ class RigidTool:
             nc = normal[curved]
             dnormal[curved] = (np.eye(2)[None] - nc[:, :, None] * nc[:, None, :]) / r_apex[curved, None, None]
         gap = gap - self.edge_radius
-        on_edge = curved & (self.edge_radius > 0)
+        part = np.where(face == 0, ToolPart.RAKE, ToolPart.FLANK)
+        part[curved & (self.edge_radius > 0)] = ToolPart.EDGE
         if below is not None and np.any(below) and self.passing_radius > self.edge_radius:
             # Material below the cutting plane passes under the cutting edge. A sharp edge would
             # catch a surface point at its own height on the rake face and push it along, or,
             # without the rake face, snap it from the edge to the clearance face; the edge rounded
             # to passing_radius (the faces stay where they are) turns it under smoothly.
             edge = replace(self, edge_radius=self.passing_radius, passing_radius=0.0).query(points[below], advance)
-            gap[below], normal[below], dnormal[below], on_edge[below] = (
-                edge.gap,
-                edge.normal,
-                edge.dnormal,
-                edge.on_edge,
-            )
-        return ToolQuery(gap=gap, normal=normal, dnormal=dnormal, on_edge=on_edge)
+            gap[below], normal[below], dnormal[below] = edge.gap, edge.normal, edge.dnormal
+            part[below] = self._passing_part(edge)
+        return ToolQuery(gap=gap, normal=normal, dnormal=dnormal, part=part)
+
+    def _passing_part(self, edge: ToolQuery) -> np.ndarray:
+        """The parts of a query on the edge rounded to passing_radius, for this tool: its arc is
+        this tool's edge if it has one, else split between the faces where its normal bisects
+        theirs."""
+        if self.edge_radius > 0:
+            return edge.part
+        nearer_rake = edge.normal @ self.rake_normal >= edge.normal @ self.clearance_normal
+        return np.where(edge.on_edge, np.where(nearer_rake, ToolPart.RAKE, ToolPart.FLANK), edge.part)
 
     def outline(self, advance: float, length: float = 1.0, n_arc: int = 24) -> np.ndarray:
         """Tool outline (m, 2), from the end of the rake face round the tip to the clearance face."""
