@@ -93,7 +93,7 @@ class PartForces:
         carry no force)."""
         n = len(TOOL_PARTS)
         fc = np.bincount(part, weights=response.force[:, 0], minlength=n)
-        ft = -np.bincount(part, weights=response.force[:, 1], minlength=n)
+        ft = 0.0 - np.bincount(part, weights=response.force[:, 1], minlength=n)  # no -0.0 where no force
         active = np.bincount(part[response.status != OPEN], minlength=n)
         return cls(tuple(map(float, fc)), tuple(map(float, ft)), tuple(map(int, active)))
 

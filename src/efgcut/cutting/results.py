@@ -21,6 +21,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .._version import __version__
+from .tool import TOOL_PARTS
 
 if TYPE_CHECKING:
     from .simulation import SimulationResult
@@ -88,12 +89,122 @@ def contact_share(result: SimulationResult) -> float | None:
         return None
     lo, hi = result.steady["from_mm"], result.steady["to_mm"]
     rows = [r for r in result.history if lo - 1e-15 <= r["advance_mm"] <= hi + 1e-15]
-    a = np.array([r["advance_mm"] for r in rows])
-    active = np.array([r["active_contacts"] > 0 for r in rows[1:]], bool)
-    span = hi - lo
-    if len(a) < 2 or span <= 0:
+    if len(rows) < 2 or hi - lo <= 0:
         return None
-    return float(np.diff(a)[active].sum() / span)
+    return _touching_share(rows, "active_contacts")
+
+
+# --- forces by tool part (rake face, edge, clearance face) ----------------------------------
+
+#: What summary.json's `tool_parts` holds per part (the results.csv columns add `_<part>`).
+PART_KEYS = ("peak_cutting_force", "peak_thrust_force", "mean_cutting_force", "mean_thrust_force", "contact_share")
+
+
+def _first_chip_rows(history: list[dict]) -> list[dict]:
+    """The history rows until the first chip completed (its row included), or all of them."""
+    for i, row in enumerate(history):
+        if row["chips"] >= 1:
+            return history[: i + 1]
+    return history
+
+
+def _extreme(values: list[float]) -> float | None:
+    """The value of largest magnitude, with its sign (None for none)."""
+    return max(values, key=abs) if values else None
+
+
+def tool_parts(result: SimulationResult) -> dict:
+    """Per tool part: the first chip's peak Fc and Ft (the values of largest magnitude until the
+    first chip completed, with their signs), the mean Fc and Ft after the first chip (over the
+    advance the mean forces cover) and the share of that advance during which the part touches
+    the workpiece; the means and shares None for a single chip."""
+    from .simulation import advance_mean, steady_rows  # deferred: `import efgcut` need not pay for scipy
+
+    first = _first_chip_rows(result.history)
+    rows = steady_rows(result.history, result.chips)
+    out = {}
+    for name in TOOL_PARTS:
+        fc, ft, contacts = f"Fc_{name}_N_per_mm", f"Ft_{name}_N_per_mm", f"contacts_{name}"
+        out[name] = {
+            "peak_cutting_force": _extreme([r[fc] for r in first]),
+            "peak_thrust_force": _extreme([r[ft] for r in first]),
+            "mean_cutting_force": advance_mean(rows, fc) if rows else None,
+            "mean_thrust_force": advance_mean(rows, ft) if rows else None,
+            "contact_share": _touching_share(rows, contacts) if rows else None,
+        }
+    return out
+
+
+def edge_flank_thrust_share(result: SimulationResult) -> float | None:
+    """The share of the mean thrust after the first chip carried by the edge and the clearance
+    face: (mean Ft_edge + mean Ft_flank) / mean Ft. None for a single chip or a zero mean thrust."""
+    parts = tool_parts(result)
+    total = result.steady["mean_thrust_force"] if result.steady else None
+    if not total:
+        return None
+    return (parts["edge"]["mean_thrust_force"] + parts["flank"]["mean_thrust_force"]) / total
+
+
+def _touching_share(rows: list[dict], column: str) -> float:
+    """The share of the advance the rows span during which the count `column` is non-zero: each
+    increment counted by its length when its converged end state has the count above zero."""
+    a = np.array([r["advance_mm"] for r in rows])
+    touching = np.array([r[column] > 0 for r in rows[1:]], bool)
+    return float(np.diff(a)[touching].sum() / (a[-1] - a[0]))
+
+
+def _part_fields() -> tuple[ResultField, ...]:
+    """The results.csv columns (and API attributes) of tool_parts, read from summary.json."""
+    words = {"cutting": "Fc", "thrust": "Ft"}
+    where = {"rake": "the rake face", "edge": "the rounded edge", "flank": "the clearance face"}
+    fields = []
+    for stat, when, label in (
+        ("peak", "until the first chip completed (the value of largest magnitude)", "peak"),
+        ("mean", "averaged over the advance after the first chip; None for a single chip", "mean"),
+    ):
+        for force, symbol in words.items():
+            for name in TOOL_PARTS:
+                fields.append(
+                    ResultField(
+                        f"{stat}_{force}_force_{name}",
+                        "N/mm",
+                        f"{symbol} on {where[name]} {when}",
+                        f"tool_parts.{name}.{stat}_{force}_force",
+                        csv=True,
+                        number=True,
+                        label=f"{label} {symbol} {name}",
+                    )
+                )
+    return tuple(fields)
+
+
+PART_FIELDS: tuple[ResultField, ...] = (
+    ResultField(
+        "tool_parts",
+        "-",
+        "the forces by the part of the tool that carries them (rake, edge: the rounded edge, zero "
+        "for a sharp tool; flank: the clearance face), each part's forces summing to Fc and Ft: "
+        "per part peak_cutting_force and peak_thrust_force (N/mm; until the first chip completed, "
+        "the value of largest magnitude with its sign), mean_cutting_force and mean_thrust_force "
+        "(N/mm, after the first chip, over steady_advance_mm) and contact_share (the share of that "
+        "advance during which the part touches the workpiece, counted as contact_share is); the "
+        "means and shares None for a single chip",
+        tool_parts,
+    ),
+    *_part_fields(),
+    ResultField(
+        "edge_flank_thrust_share",
+        "-",
+        "share of the mean thrust after the first chip carried by the edge and the clearance face, "
+        "(mean Ft edge + mean Ft flank) / mean Ft; None for a single chip or a zero mean thrust",
+        edge_flank_thrust_share,
+        csv=True,
+        number=True,
+        label="Ft share edge + flank",
+    ),
+)
+
+# --- end of the forces by tool part ---------------------------------------------------------
 
 
 def _subsurface(result: SimulationResult) -> dict:
@@ -244,11 +355,14 @@ RESULT_FIELDS: tuple[ResultField, ...] = (
     ResultField(
         "contact_share",
         "-",
-        "fraction of the advance after the first chip during which any contact point is active; None for a single chip",
+        "fraction of the advance after the first chip (steady_advance_mm) during which the tool touches the "
+        "workpiece: each increment counted by its length when its converged end state has an active contact "
+        "point; None for a single chip",
         contact_share,
         csv=True,
         number=True,
     ),
+    *PART_FIELDS,
 )
 
 #: The fields by name.

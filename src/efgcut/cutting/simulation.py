@@ -455,10 +455,10 @@ def _free_advance(model: CuttingModel, state: State, most: float) -> float:
     return min(d, most)
 
 
-def steady_forces(history: list[dict], chips: list[ChipRecord]) -> dict | None:
-    """Mean and RMS of Fc and Ft over the advance after the first chip (N/mm), weighted by the
-    advance (each increment counts by its length), with the advance they cover: from the first
-    chip's removal to the end of the cut. None unless a second chip completed."""
+def steady_rows(history: list[dict], chips: list[ChipRecord]) -> list[dict] | None:
+    """The history rows the mean forces after the first chip cover: from the state after the
+    first chip's removal (the last row at its advance) to the end of the cut. None unless a second
+    chip completed or they span no advance."""
     if len(chips) < 2:
         return None
     a1 = chips[0].advance_mm
@@ -466,13 +466,28 @@ def steady_forces(history: list[dict], chips: list[ChipRecord]) -> dict | None:
     # from the state after the first removal (the last row at a1) on
     start = max(i for i, r in enumerate(rows) if r["advance_mm"] <= a1 + 1e-15)
     rows = rows[start:]
-    a = np.array([r["advance_mm"] for r in rows])
-    if len(a) < 2 or a[-1] - a[0] <= 0:
+    if len(rows) < 2 or rows[-1]["advance_mm"] - rows[0]["advance_mm"] <= 0:
         return None
-    out = {"from_mm": float(a[0]), "to_mm": float(a[-1])}
+    return rows
+
+
+def advance_mean(rows: list[dict], column: str, power: int = 1) -> float:
+    """The mean of a history column's power over the advance the rows span, each increment
+    weighted by its length (trapezoidal rule)."""
+    a = np.array([r["advance_mm"] for r in rows])
+    f = np.array([r[column] for r in rows], float)
+    return float(np.trapezoid(f**power, a) / (a[-1] - a[0]))
+
+
+def steady_forces(history: list[dict], chips: list[ChipRecord]) -> dict | None:
+    """Mean and RMS of Fc and Ft over the advance after the first chip (N/mm), weighted by the
+    advance (each increment counts by its length), with the advance they cover: from the first
+    chip's removal to the end of the cut. None unless a second chip completed."""
+    rows = steady_rows(history, chips)
+    if rows is None:
+        return None
+    out = {"from_mm": float(rows[0]["advance_mm"]), "to_mm": float(rows[-1]["advance_mm"])}
     for key, col in (("cutting", "Fc_N_per_mm"), ("thrust", "Ft_N_per_mm")):
-        f = np.array([r[col] for r in rows])
-        span = a[-1] - a[0]
-        out[f"mean_{key}_force"] = float(np.trapezoid(f, a) / span)
-        out[f"rms_{key}_force"] = float(np.sqrt(np.trapezoid(f**2, a) / span))
+        out[f"mean_{key}_force"] = advance_mean(rows, col)
+        out[f"rms_{key}_force"] = float(np.sqrt(advance_mean(rows, col, 2)))
     return out
