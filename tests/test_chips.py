@@ -118,6 +118,25 @@ def test_a_multi_chip_cut_forms_its_chips_and_reports_forces_after_the_first(two
     assert result.final.damage.removed.sum() >= first.points
 
 
+def test_a_sharp_tool_books_no_force_to_an_edge_and_its_parts_sum_to_the_totals(two_chips):
+    """The forces by tool part (history.csv, summary.json's tool_parts) on a sharp tool."""
+    from efgcut.cutting.results import summary
+    from efgcut.cutting.tool import TOOL_PARTS
+
+    rows = two_chips.history
+    for row in rows:
+        for symbol in ("Fc", "Ft"):
+            split = sum(row[f"{symbol}_{p}_N_per_mm"] for p in TOOL_PARTS)
+            assert split == pytest.approx(row[f"{symbol}_N_per_mm"], rel=1e-12, abs=1e-12)
+        assert row["Fc_edge_N_per_mm"] == row["Ft_edge_N_per_mm"] == row["contacts_edge"] == 0
+        assert sum(row[f"contacts_{p}"] for p in TOOL_PARTS) == row["active_contacts"]
+    parts = summary(two_chips, 0.0)["tool_parts"]
+    assert all(v == 0.0 for v in parts["edge"].values())
+    for force in ("cutting", "thrust"):
+        total = sum(parts[p][f"mean_{force}_force"] for p in TOOL_PARTS)
+        assert total == pytest.approx(two_chips.steady[f"mean_{force}_force"], abs=1e-12)
+
+
 def test_steady_forces_are_advance_weighted():
     rows = [
         {"advance_mm": 0.0, "Fc_N_per_mm": 0.0, "Ft_N_per_mm": 0.0},

@@ -153,10 +153,12 @@ class RigidTool:
         if self.edge_radius <= 0:
             return np.array([tip + length * self.rake_dir, tip, tip + length * self.clearance_dir])
         c = self.apex(advance)
+        # the arc runs clockwise, outside the tool, from the rake face's normal to the clearance face's
+        # (through the bisector of the two normals, the shorter way round)
         a0 = np.arctan2(*self.rake_normal[::-1])
         a1 = np.arctan2(*self.clearance_normal[::-1])
-        if a1 < a0:
-            a1 += 2 * np.pi
+        if a1 > a0:
+            a1 -= 2 * np.pi
         angles = np.linspace(a0, a1, n_arc)
         arc = c + self.edge_radius * np.column_stack([np.cos(angles), np.sin(angles)])
         return np.vstack([arc[0] + length * self.rake_dir, arc, arc[-1] + length * self.clearance_dir])
