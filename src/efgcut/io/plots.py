@@ -31,7 +31,7 @@ def forces_figure(result, path: Path) -> None:
     fc = [0.0] + [r["Fc_N_per_mm"] for r in result.history]
     ft = [0.0] + [r["Ft_N_per_mm"] for r in result.history]
     c = result.model.case
-    fig, ax = plt.subplots(figsize=(6.4, 4.0))
+    fig, (ax, parts) = plt.subplots(2, 1, figsize=(6.4, 6.8), sharex=True, height_ratios=(3, 2))
     ax.plot(adv, fc, "-o", ms=2.5, label="cutting force $F_c$")
     ax.plot(adv, ft, "-s", ms=2.5, label="thrust force $F_t$")
     for k, chip in enumerate(result.chips):
@@ -41,12 +41,33 @@ def forces_figure(result, path: Path) -> None:
         for key, colour in (("cutting", "C0"), ("thrust", "C1")):
             ax.hlines(s[f"mean_{key}_force"], s["from_mm"], s["to_mm"], colors=colour, linestyles=":", lw=1.5)
         ax.plot([], [], "k:", label="mean after the first chip")
-    ax.set_xlabel("tool advance (mm)")
     ax.set_ylabel("force per unit width (N/mm)")
     ax.set_title(f"rake {c.rake_deg:g}°, fibres {c.fibre_angle_deg:g}°, depth {c.depth_mm:g} mm")
     ax.grid(alpha=0.3)
     ax.legend()
+    _parts_panel(parts, adv, result.history)
     _save(fig, path)
+
+
+#: Colours of the tool parts in forces.png.
+PART_COLOURS = {"rake": "C2", "edge": "C3", "flank": "C4"}
+
+
+def _parts_panel(ax, adv: list[float], history: list[dict]) -> None:
+    """Fc (solid) and Ft (dashed) by the part of the tool that carries them; a part that never
+    touched the workpiece is left out."""
+    for name, colour in PART_COLOURS.items():
+        if not any(r.get(f"contacts_{name}", 0) for r in history):
+            continue
+        for symbol, style in (("Fc", "-"), ("Ft", "--")):
+            values = [0.0] + [r[f"{symbol}_{name}_N_per_mm"] for r in history]
+            ax.plot(adv, values, style, color=colour, lw=1, label=f"${symbol[0]}_{symbol[1]}$ {name}")
+    ax.axhline(0.0, color="0.6", lw=0.8)
+    ax.set_xlabel("tool advance (mm)")
+    ax.set_ylabel("by tool part (N/mm)")
+    ax.grid(alpha=0.3)
+    if ax.lines[:-1]:
+        ax.legend(ncols=3, fontsize="small")
 
 
 def damage_figure(result, path: Path, magnify: float = 1.0) -> None:
