@@ -159,7 +159,11 @@ def _part_fields() -> tuple[ResultField, ...]:
     where = {"rake": "the rake face", "edge": "the rounded edge", "flank": "the clearance face"}
     fields = []
     for stat, when, label in (
-        ("peak", "until the first chip completed (the value of largest magnitude)", "peak"),
+        (
+            "peak",
+            "until the first chip completed (the whole cut if none did): the value of largest magnitude, signed",
+            "peak",
+        ),
         ("mean", "averaged over the advance after the first chip; None for a single chip", "mean"),
     ):
         for force, symbol in words.items():
