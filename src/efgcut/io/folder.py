@@ -44,13 +44,23 @@ def exclusive_lock(folder: Path, busy: Callable[[str], Exception]) -> Iterator[N
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
-            holder = os.pread(fd, 200, 0).decode(errors="replace").strip() or "another process"
-            raise busy(holder) from None
+            raise busy(_holder(fd)) from None
         os.ftruncate(fd, 0)
         os.pwrite(fd, f"pid {os.getpid()}, started {time.strftime('%Y-%m-%d %H:%M:%S')}\n".encode(), 0)
         yield
     finally:
         os.close(fd)
+
+
+def _holder(fd: int, wait_s: float = 1.0) -> str:
+    """What the lock's holder wrote in it. A holder that has just taken the lock writes its line
+    a moment later: wait for it a little rather than name "another process"."""
+    deadline = time.monotonic() + wait_s
+    while True:
+        text = os.pread(fd, 200, 0).decode(errors="replace").strip()
+        if text or time.monotonic() > deadline:
+            return text or "another process"
+        time.sleep(0.01)
 
 
 def recorded(folder: Path) -> list[str]:
