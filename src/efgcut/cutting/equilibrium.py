@@ -30,6 +30,7 @@ import scipy.sparse as sp
 from ..contact import OPEN, SLIP, STICK, ContactResponse, contact_response, tangent_blocks
 from ..solver import PatternSolver, factorize
 from ..solver.lowrank import LowRankSolver
+from .energy import friction_dissipation
 from .failure import DamageState, StiffnessChange, stiffness_change
 from .model import CuttingModel
 
@@ -336,6 +337,10 @@ class Increment:
     chip: bool  # the failure model reports a complete chip
     stiffness_damage: DamageState  # the damage `stiffness` is that of (before a completing check)
     response: ContactResponse  # the contact state it converged with
+    # for the energy balance (`efgcut.cutting.energy`): the forces of its first equilibrium, before
+    # its failure checks (the end of the tool's move), and the friction it dissipated
+    loaded_forces: tuple[float, float] = (0.0, 0.0)
+    friction_dissipation: float = 0.0
 
     def caught_up(self, model: CuttingModel) -> Increment:
         """This increment with its equilibrium and stiffness brought up to its state's damage (the
@@ -389,6 +394,7 @@ def solve_increment(
     the chip is complete; raises NewtonFailure if a solve fails or failure keeps spreading."""
     case, failure = model.case, model.failure
     sol = eq.solve(base, base.u, target)
+    loaded = _forces(sol.response)
     iterations = sol.iterations
     damage = base.damage
     loops = 0
@@ -425,4 +431,6 @@ def solve_increment(
         n_stick=int((resp.status == STICK).sum()),
         n_slip=int((resp.status == SLIP).sum()),
     )
-    return Increment(state, eq, K, iterations, sol.relative_residual, loops, chip, damage, resp)
+    law = model.contact_law
+    friction = friction_dissipation(law, base.tangential, base.slave_positions, base.advance, sol.x, target, resp)
+    return Increment(state, eq, K, iterations, sol.relative_residual, loops, chip, damage, resp, loaded, friction)

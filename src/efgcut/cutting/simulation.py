@@ -28,6 +28,7 @@ from ..errors import ConvergenceError
 from ..solver.threads import with_serial_openblas
 from .chips import ChipRecord, chip_points, cut_chip
 from .config import CuttingCase
+from .energy import ENERGY_COLUMNS, EnergyLedger, chip_energy, contact_energy
 from .equilibrium import (
     Counters,
     Equilibrium,
@@ -117,12 +118,20 @@ HISTORY_COLUMNS = (
     "Fc_N_per_mm",
     "Ft_N_per_mm",
     "chips",
+    *ENERGY_COLUMNS,  # the energy balance, cumulative (efgcut.cutting.energy)
 )
 
 
 def history_row(
-    state: State, failure: FailureModel, iterations: int, rel_residual: float, loops: int, chips: int = 0
+    state: State,
+    failure: FailureModel,
+    iterations: int,
+    rel_residual: float,
+    loops: int,
+    chips: int = 0,
+    energy: dict | None = None,
 ) -> dict:
+    """One row of the history; energy: the balance's columns (`EnergyLedger.row`), NaN without."""
     row = {
         "advance_mm": state.advance,
         "newton_iterations": iterations,
@@ -135,6 +144,7 @@ def history_row(
         "Fc_N_per_mm": state.forces[0],
         "Ft_N_per_mm": state.forces[1],
         "chips": chips,
+        **(energy if energy is not None else dict.fromkeys(ENERGY_COLUMNS, float("nan"))),
     }
     return {name: row[name] for name in HISTORY_COLUMNS}
 
@@ -265,6 +275,8 @@ class Stepper:
         self.limit = case.cut_limit_mm if case.multi_chip or case.cut_length_mm is not None else np.inf
         self.stop, self.stop_message = StopReason.MAX_ADVANCE, None
         self.force_scale = 0.0
+        self.energy = EnergyLedger()
+        self.response = None  # the contact state of the committed state
 
     def run(self) -> SimulationResult:
         self.emit(", ".join(HISTORY_COLUMNS))
@@ -293,9 +305,16 @@ class Stepper:
 
     def _commit(self, inc: Increment) -> None:
         self.state, self.eq, self.K = inc.state, inc.equilibrium, inc.stiffness
+        self.response = inc.response
+
+    def _account(self, inc: Increment) -> None:
+        """The energy balance's share of a converged increment (efgcut.cutting.energy)."""
+        state = inc.state
+        self.energy.advanced(state.advance, inc.loaded_forces[0], state.forces[0], inc.friction_dissipation)
 
     def _row(self, inc: Increment, chips: int) -> dict:
-        row = history_row(self.state, self.model.failure, inc.iterations, inc.rel_residual, inc.loops, chips)
+        energy = self.energy.row(self.model, self.K, self.state.u, self.response)
+        row = history_row(self.state, self.model.failure, inc.iterations, inc.rel_residual, inc.loops, chips, energy)
         self.history.append(row)
         self.emit(", ".join(f"{v:.6g}" if isinstance(v, float) else str(v) for v in row.values()))
         return row
@@ -320,6 +339,7 @@ class Stepper:
         self.cutback.succeeded()
         self.counters.increments += 1
         self._commit(inc)
+        self._account(inc)
         gone = None
         if inc.chip:
             t = time.perf_counter()
@@ -365,6 +385,7 @@ class Stepper:
         self.force_scale = self.chips.force_scale(state, self.force_scale)
         cut = cut_chip(self.model, state, self.K, gone, self.tangent, self.patterns, self.counters, self.force_scale)
         removal = cut.removal
+        self.energy.removed(self._chip_energy(gone, removal.kept_slaves))
         n = self.chips.record(state, removal.area_mm2, removal.points).index
         self.emit(
             f"# chip {n} removed at advance {state.advance:.6f} mm: {removal.points} integration points, "
@@ -379,6 +400,7 @@ class Stepper:
             )
         self.model = removal.model
         self._commit(cut.increment)
+        self._account(cut.increment)
         if cut.increment.chip:
             # the failure that completed the chip already completes the next: the removal takes
             # it at the next increment
@@ -388,6 +410,16 @@ class Stepper:
         self.chips.restart(self.state)
         self.cutback.restart()
         return True
+
+    def _chip_energy(self, gone: np.ndarray, kept_slaves: np.ndarray) -> float:
+        """The energy that leaves with the chip `gone` that the committed state completed: its
+        points' elastic energy and that of the contact points it takes along."""
+        dropped = np.ones(self.model.n_slaves, bool)
+        dropped[kept_slaves] = False
+        law = self.model.contact_law
+        return chip_energy(self.model, self.state.u, self.state.damage, gone) + contact_energy(
+            law, self.response, dropped
+        )
 
     def result(self) -> SimulationResult:
         state = self.state
