@@ -103,6 +103,79 @@ def _subsurface(result: SimulationResult) -> dict:
     return subsurface_damage(m.region.points, result.final.modes, m.workpiece.y_cut, m.case.plane_spacing)
 
 
+# --- the energy balance of the cut (efgcut.cutting.energy; docs/model.md, sec. 6.1) ---
+
+ENERGY_UNITS = "N mm/mm (= N: per mm of cutting width)"
+
+
+def _energy(result: SimulationResult) -> dict:
+    from .energy import energy_summary
+
+    return energy_summary(result.history, result.chips, result.model.case.depth_mm, result.steady)
+
+
+#: The balance's fields: a contiguous block of RESULT_FIELDS.
+ENERGY_FIELDS: tuple[ResultField, ...] = (
+    ResultField(
+        "energy_balance",
+        ENERGY_UNITS,
+        "the energy balance at the end of the cut, cumulative: tool_work (the integral of Fc over the "
+        "advance), elastic_energy (1/2 u^T K u, supports included), contact_energy (stored in the "
+        "contact penalty springs), friction_dissipation, chip_energy (left with the removed chips), "
+        "failure_dissipation (the remainder: released by failure), and new_surface_mm (the machined "
+        "surface the chips leave, mm per mm of width: their areas / depth)",
+        lambda r: {k: v for k, v in _energy(r).items() if k not in _ENERGY_TOP},
+    ),
+    ResultField(
+        "tool_work",
+        ENERGY_UNITS,
+        "work of the tool on the workpiece over the whole cut",
+        "energy_balance.tool_work",
+        csv=True,
+        number=True,
+        label="W tool",
+    ),
+    ResultField(
+        "failure_dissipation",
+        ENERGY_UNITS,
+        "energy dissipated by failure over the whole cut: the tool's work less the stored, friction and chip terms",
+        "energy_balance.failure_dissipation",
+        csv=True,
+        number=True,
+        label="D failure",
+    ),
+    ResultField(
+        "friction_dissipation",
+        ENERGY_UNITS,
+        "energy dissipated by friction at the tool over the whole cut",
+        "energy_balance.friction_dissipation",
+        csv=True,
+        number=True,
+        label="D friction",
+    ),
+    ResultField(
+        "specific_cutting_energy",
+        "N/mm^2 (= MJ/m^3)",
+        "mean Fc after the first chip / depth of cut: the tool's work per volume cut; None for a single chip",
+        lambda r: _energy(r).get("specific_cutting_energy"),
+        csv=True,
+        number=True,
+        label="specific energy",
+    ),
+    ResultField(
+        "dissipated_energy_per_surface",
+        "N/mm (= kJ/m^2)",
+        "energy dissipated by failure until the last chip completed, over the machined surface the "
+        "chips leave (new_surface_mm, times unit width): to hold against a fracture toughness G_c; "
+        "None without a chip",
+        lambda r: _energy(r).get("dissipated_energy_per_surface"),
+        csv=True,
+        number=True,
+        label="D per surface",
+    ),
+)
+_ENERGY_TOP = ("specific_cutting_energy", "dissipated_energy_per_surface")
+
 #: The schema, in the order of results.csv's columns (fields that are no column sit where they read best).
 RESULT_FIELDS: tuple[ResultField, ...] = (
     ResultField(
@@ -249,6 +322,7 @@ RESULT_FIELDS: tuple[ResultField, ...] = (
         csv=True,
         number=True,
     ),
+    *ENERGY_FIELDS,
 )
 
 #: The fields by name.
