@@ -144,3 +144,8 @@ def test_the_summary_reports_the_balance_through_the_schema(two_chips):
     assert balance["new_surface_mm"] == pytest.approx(surface)
     # the last chip completed at the last row (the cut ends with it)
     assert data["dissipated_energy_per_surface"] == pytest.approx(last["D_failure_Nmm_per_mm"] / surface)
+    shares = balance["per_chip"]
+    assert [c["chip"] for c in shares] == [1, 2]
+    assert sum(c["failure_dissipation"] for c in shares) == pytest.approx(last["D_failure_Nmm_per_mm"])
+    assert sum(c["new_surface_mm"] for c in shares) == pytest.approx(surface)
+    assert all(c["per_surface"] > 0 for c in shares)

@@ -145,7 +145,8 @@ def energy_summary(history: list[dict], chips: list, depth_mm: float, steady: di
     specific_cutting_energy: mean Fc after the first chip / depth (N/mm^2 = MJ/m^3); None for a
     single chip. The new surface is the machined surface the chips leave, per unit width: each
     chip's area / depth (the length of layer it removed); dissipated_energy_per_surface is
-    D_failure when the last chip completed over it (N/mm = kJ/m^2), None without a chip."""
+    D_failure when the last chip completed over it (N/mm = kJ/m^2), None without a chip; per_chip:
+    the same for each chip."""
     if not history or ENERGY_COLUMNS[0] not in history[-1]:
         return {}
     last = history[-1]
@@ -162,8 +163,25 @@ def energy_summary(history: list[dict], chips: list, depth_mm: float, steady: di
     }
     if chips:
         surface = float(sum(c.area_mm2 for c in chips)) / depth_mm
-        # the row at which the last chip completed (the first with its count)
-        at = next(r for r in history if r["chips"] >= len(chips))
         out["new_surface_mm"] = surface
-        out["dissipated_energy_per_surface"] = at["D_failure_Nmm_per_mm"] / surface if surface > 0 else None
+        out["dissipated_energy_per_surface"] = _at_chip(history, len(chips)) / surface if surface > 0 else None
+        out["per_chip"] = per_chip(history, chips, depth_mm)
+    return out
+
+
+def _at_chip(history: list[dict], k: int) -> float:
+    """D_failure at the row where chip k completed (the first row that counts it)."""
+    return next(r["D_failure_Nmm_per_mm"] for r in history if r["chips"] >= k)
+
+
+def per_chip(history: list[dict], chips: list, depth_mm: float) -> list[dict]:
+    """Each chip's share: D_failure from the previous chip's completion to its own, the machined
+    surface it leaves (area / depth) and their ratio (N/mm)."""
+    out, before = [], 0.0
+    for k, chip in enumerate(chips, start=1):
+        at = _at_chip(history, k)
+        surface = chip.area_mm2 / depth_mm
+        ratio = (at - before) / surface if surface > 0 else None
+        out.append({"chip": k, "failure_dissipation": at - before, "new_surface_mm": surface, "per_surface": ratio})
+        before = at
     return out

@@ -123,7 +123,9 @@ ENERGY_FIELDS: tuple[ResultField, ...] = (
         "advance), elastic_energy (1/2 u^T K u, supports included), contact_energy (stored in the "
         "contact penalty springs), friction_dissipation, chip_energy (left with the removed chips), "
         "failure_dissipation (the remainder: released by failure), and new_surface_mm (the machined "
-        "surface the chips leave, mm per mm of width: their areas / depth)",
+        "surface the chips leave, mm per mm of width: their areas / depth); per_chip: each chip's "
+        "failure_dissipation (from the previous chip's completion to its own), new_surface_mm and their ratio "
+        "per_surface (N/mm)",
         lambda r: {k: v for k, v in _energy(r).items() if k not in _ENERGY_TOP},
     ),
     ResultField(
