@@ -122,13 +122,15 @@ def test_a_multi_chip_cut_dissipates_by_failure_and_its_balance_closes(two_chips
     for name in ENERGY_COLUMNS:  # (D_failure, a remainder, to round-off)
         assert np.all(terms[name] >= -1e-12 * W[-1]), name
     # cumulative terms never fall; the dissipation by failure, a remainder, does not either
-    for name in ("W_tool_Nmm_per_mm", "D_friction_Nmm_per_mm", "E_chips_Nmm_per_mm", "D_failure_Nmm_per_mm"):
+    grow = ("W_tool_Nmm_per_mm", "D_friction_Nmm_per_mm", "E_chips_Nmm_per_mm", "E_released_Nmm_per_mm")
+    for name in (*grow, "D_failure_Nmm_per_mm"):
         assert np.all(np.diff(terms[name]) >= -1e-9 * W[-1]), name
     closed = sum(terms[c] for c in ENERGY_COLUMNS if c not in ("W_tool_Nmm_per_mm", "U_supports_Nmm_per_mm"))
     np.testing.assert_allclose(closed, W, rtol=1e-12, atol=1e-14)
     first = int(np.argmax(_column(result, "chips") >= 1))
     assert terms["D_failure_Nmm_per_mm"][first] > 0  # the first chip dissipated energy
     assert terms["E_chips_Nmm_per_mm"][-1] > 0  # and took some along when it was removed
+    assert terms["E_released_Nmm_per_mm"][-1] > 0  # and the workpiece sprang back
 
 
 def test_the_summary_reports_the_balance_through_the_schema(two_chips):

@@ -19,9 +19,12 @@ Every term is cumulative from the start of the cut, in N mm per mm of cutting wi
   >= 0 by the return mapping).
 - E_chips, the energy that left with the removed chips: the elastic energy of a chip's points (in
   the damage state that completed it) and the contact energy of the contact points it took along.
-- D_failure, the remainder W - U - U_contact - D_friction - E_chips: what instant (or progressive)
-  degradation releases at fixed advance, the relaxation after a removal, and the round-off of the
-  trapezoid rule where the contact set changes within an increment.
+- E_released, the energy a removal releases from the workpiece that stays: the drop of U +
+  U_contact from just before the removal to the first equilibrium without the chip, less E_chips'
+  share (the remaining workpiece springs back from the tool it was loaded by through the chip).
+- D_failure, the remainder W - U - U_contact - D_friction - E_chips - E_released: what instant (or
+  progressive) degradation releases at fixed advance, and the round-off of the trapezoid rule where
+  the contact set or a point's stick/slip changes within an increment.
 
 On an elastic, frictionless cut the discrete system is conservative, and D_failure is the
 trapezoid's error only: nil where the force is linear in the advance (fixed contact set).
@@ -44,6 +47,7 @@ ENERGY_COLUMNS = (
     "U_contact_Nmm_per_mm",
     "D_friction_Nmm_per_mm",
     "E_chips_Nmm_per_mm",
+    "E_released_Nmm_per_mm",
     "D_failure_Nmm_per_mm",
 )
 
@@ -116,6 +120,7 @@ class EnergyLedger:
     work: float = 0.0
     friction: float = 0.0
     chips: float = 0.0
+    released: float = 0.0
     advance: float = 0.0  # of the last state recorded
     force: float = 0.0  # its Fc
 
@@ -126,16 +131,18 @@ class EnergyLedger:
         self.friction += friction
         self.advance, self.force = advance, force
 
-    def removed(self, energy: float) -> None:
-        self.chips += energy
+    def removed(self, chip: float, released: float) -> None:
+        """A chip's removal: the energy that left with it, and what it released from the rest."""
+        self.chips += chip
+        self.released += released
 
     def row(self, model, K: sp.spmatrix, u: np.ndarray, response: ContactResponse) -> dict:
         """The history columns at a state (u with stiffness K, contact `response`) of `model`."""
         U = elastic_energy(K, u)
         supports = 0.0 if model.supports_stiffness is None else elastic_energy(model.supports_stiffness, u)
         C = contact_energy(model.contact_law, response)
-        D = self.work - U - C - self.friction - self.chips
-        values = (self.work, U, supports, C, self.friction, self.chips, D)
+        D = self.work - U - C - self.friction - self.chips - self.released
+        values = (self.work, U, supports, C, self.friction, self.chips, self.released, D)
         return dict(zip(ENERGY_COLUMNS, values, strict=True))
 
 
@@ -156,6 +163,7 @@ def energy_summary(history: list[dict], chips: list, depth_mm: float, steady: di
         "contact_energy": last["U_contact_Nmm_per_mm"],
         "friction_dissipation": last["D_friction_Nmm_per_mm"],
         "chip_energy": last["E_chips_Nmm_per_mm"],
+        "released_energy": last["E_released_Nmm_per_mm"],
         "failure_dissipation": last["D_failure_Nmm_per_mm"],
         "specific_cutting_energy": steady["mean_cutting_force"] / depth_mm if steady else None,
         "new_surface_mm": None,

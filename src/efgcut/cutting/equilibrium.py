@@ -30,7 +30,7 @@ import scipy.sparse as sp
 from ..contact import OPEN, SLIP, STICK, ContactResponse, contact_response, tangent_blocks
 from ..solver import PatternSolver, factorize
 from ..solver.lowrank import LowRankSolver
-from .energy import friction_dissipation
+from .energy import contact_energy, elastic_energy, friction_dissipation
 from .failure import DamageState, StiffnessChange, stiffness_change
 from .model import CuttingModel
 
@@ -338,8 +338,10 @@ class Increment:
     stiffness_damage: DamageState  # the damage `stiffness` is that of (before a completing check)
     response: ContactResponse  # the contact state it converged with
     # for the energy balance (`efgcut.cutting.energy`): the forces of its first equilibrium, before
-    # its failure checks (the end of the tool's move), and the friction it dissipated
+    # its failure checks (the end of the tool's move) and its stored energy U + U_contact, and the
+    # friction it dissipated
     loaded_forces: tuple[float, float] = (0.0, 0.0)
+    loaded_energy: float = 0.0
     friction_dissipation: float = 0.0
 
     def caught_up(self, model: CuttingModel) -> Increment:
@@ -394,7 +396,9 @@ def solve_increment(
     the chip is complete; raises NewtonFailure if a solve fails or failure keeps spreading."""
     case, failure = model.case, model.failure
     sol = eq.solve(base, base.u, target)
+    law = model.contact_law
     loaded = _forces(sol.response)
+    loaded_energy = elastic_energy(K, sol.u) + contact_energy(law, sol.response)
     iterations = sol.iterations
     damage = base.damage
     loops = 0
@@ -431,6 +435,7 @@ def solve_increment(
         n_stick=int((resp.status == STICK).sum()),
         n_slip=int((resp.status == SLIP).sum()),
     )
-    law = model.contact_law
     friction = friction_dissipation(law, base.tangential, base.slave_positions, base.advance, sol.x, target, resp)
-    return Increment(state, eq, K, iterations, sol.relative_residual, loops, chip, damage, resp, loaded, friction)
+    return Increment(
+        state, eq, K, iterations, sol.relative_residual, loops, chip, damage, resp, loaded, loaded_energy, friction
+    )

@@ -385,7 +385,10 @@ class Stepper:
         self.force_scale = self.chips.force_scale(state, self.force_scale)
         cut = cut_chip(self.model, state, self.K, gone, self.tangent, self.patterns, self.counters, self.force_scale)
         removal = cut.removal
-        self.energy.removed(self._chip_energy(gone, removal.kept_slaves))
+        stored = self.history[-1]["U_elastic_Nmm_per_mm"] + self.history[-1]["U_contact_Nmm_per_mm"]
+        chip = self._chip_energy(gone, removal.kept_slaves)
+        if cut.increment is not None:
+            self.energy.removed(chip, stored - chip - cut.increment.loaded_energy)
         n = self.chips.record(state, removal.area_mm2, removal.points).index
         self.emit(
             f"# chip {n} removed at advance {state.advance:.6f} mm: {removal.points} integration points, "
