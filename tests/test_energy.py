@@ -5,12 +5,14 @@ of a real multi-chip cut."""
 import numpy as np
 import pytest
 
+from efgcut.assembly import assemble_stiffness
 from efgcut.contact import SLIP, ContactLaw, contact_response
 from efgcut.cutting.config import make_case
 from efgcut.cutting.energy import (
     ENERGY_COLUMNS,
     chip_energy,
     contact_energy,
+    degradation_release,
     elastic_energy,
     friction_dissipation,
 )
@@ -131,6 +133,18 @@ def test_a_multi_chip_cut_dissipates_by_failure_and_its_balance_closes(two_chips
     assert terms["D_failure_Nmm_per_mm"][first] > 0  # the first chip dissipated energy
     assert terms["E_chips_Nmm_per_mm"][-1] > 0  # and took some along when it was removed
     assert terms["E_released_Nmm_per_mm"][-1] > 0  # and the workpiece sprang back
+
+
+def test_the_energy_a_damage_change_releases_is_that_of_the_stiffness_change(two_chips):
+    m = two_chips.model
+    old, new = m.failure.initial_state(), two_chips.final.damage
+    u = np.random.default_rng(5).normal(size=m.region.n_dof) * 1e-3
+    K_old = assemble_stiffness(m.region, m.failure.point_stiffness(old))
+    K_new = assemble_stiffness(m.region, m.failure.point_stiffness(new))
+    expected = elastic_energy(K_old, u) - elastic_energy(K_new, u)
+    assert expected > 0
+    assert degradation_release(m, u, old, new) == pytest.approx(expected, rel=1e-10)
+    assert degradation_release(m, u, new, new) == 0.0
 
 
 def test_the_summary_reports_the_balance_through_the_schema(two_chips):

@@ -20,8 +20,10 @@ Every term is cumulative from the start of the cut, in N mm per mm of cutting wi
 - E_chips, the energy that left with the removed chips: the elastic energy of a chip's points (in
   the damage state that completed it) and the contact energy of the contact points it took along.
 - E_released, the energy a removal releases from the workpiece that stays: the drop of U +
-  U_contact from just before the removal to the first equilibrium without the chip, less E_chips'
-  share (the remaining workpiece springs back from the tool it was loaded by through the chip).
+  U_contact from just before the removal (with the damage that completed the chip, which the
+  completing increment's stiffness does not hold yet: that drop is failure's) to the first
+  equilibrium without the chip, less E_chips' share (the remaining workpiece springs back from
+  the tool it was loaded by through the chip).
 - D_failure, the remainder W - U - U_contact - D_friction - E_chips - E_released: what instant (or
   progressive) degradation releases at fixed advance, and the round-off of the trapezoid rule where
   the contact set or a point's stick/slip changes within an increment.
@@ -110,6 +112,17 @@ def chip_energy(model, u: np.ndarray, damage, chip: np.ndarray) -> float:
     eps_test = eps if region.symmetric else (region.test_strain_operator @ u).reshape(-1, 3)[points]
     D = model.failure.point_stiffness(damage, points)
     return 0.5 * float(np.einsum("q,qi,qij,qj->", region.weights[points], eps_test, D, eps))
+
+
+def degradation_release(model, u: np.ndarray, old, new) -> float:
+    """The elastic energy at u that the damage change from `old` to `new` releases: 1/2 sum over
+    the points whose stiffness changed of w_q (B~_q u)^T (D_old - D_new) (B_q u)."""
+    points = model.failure.changed_points(old, new)
+    if points.size == 0:
+        return 0.0
+    mask = np.zeros(model.region.n_points, bool)
+    mask[points] = True
+    return chip_energy(model, u, old, mask) - chip_energy(model, u, new, mask)
 
 
 @dataclass

@@ -28,7 +28,7 @@ from ..errors import ConvergenceError
 from ..solver.threads import with_serial_openblas
 from .chips import ChipRecord, chip_points, cut_chip
 from .config import CuttingCase
-from .energy import ENERGY_COLUMNS, EnergyLedger, chip_energy, contact_energy
+from .energy import ENERGY_COLUMNS, EnergyLedger, chip_energy, contact_energy, degradation_release
 from .equilibrium import (
     Counters,
     Equilibrium,
@@ -277,6 +277,7 @@ class Stepper:
         self.force_scale = 0.0
         self.energy = EnergyLedger()
         self.response = None  # the contact state of the committed state
+        self.stiffness_damage = self.state.damage  # the damage self.K is that of
 
     def run(self) -> SimulationResult:
         self.emit(", ".join(HISTORY_COLUMNS))
@@ -305,7 +306,7 @@ class Stepper:
 
     def _commit(self, inc: Increment) -> None:
         self.state, self.eq, self.K = inc.state, inc.equilibrium, inc.stiffness
-        self.response = inc.response
+        self.response, self.stiffness_damage = inc.response, inc.stiffness_damage
 
     def _account(self, inc: Increment) -> None:
         """The energy balance's share of a converged increment (efgcut.cutting.energy)."""
@@ -385,7 +386,9 @@ class Stepper:
         self.force_scale = self.chips.force_scale(state, self.force_scale)
         cut = cut_chip(self.model, state, self.K, gone, self.tangent, self.patterns, self.counters, self.force_scale)
         removal = cut.removal
+        # stored before the removal, with the damage that completed the chip (its release is failure's)
         stored = self.history[-1]["U_elastic_Nmm_per_mm"] + self.history[-1]["U_contact_Nmm_per_mm"]
+        stored -= degradation_release(self.model, state.u, self.stiffness_damage, state.damage)
         chip = self._chip_energy(gone, removal.kept_slaves)
         if cut.increment is not None:
             self.energy.removed(chip, stored - chip - cut.increment.loaded_energy)
