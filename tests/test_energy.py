@@ -147,6 +147,16 @@ def test_the_energy_a_damage_change_releases_is_that_of_the_stiffness_change(two
     assert degradation_release(m, u, new, new) == 0.0
 
 
+def test_where_a_chip_completes_the_stored_energy_is_that_of_the_completing_damage(two_chips):
+    # the cut ends at the row where its second chip completed: U there is 1/2 u^T K u with K
+    # assembled anew from that damage (the solution's stiffness lacks the completing check)
+    m, final = two_chips.final_model, two_chips.final
+    K = assemble_stiffness(m.region, m.failure.point_stiffness(final.damage)) + m.supports_stiffness
+    row = two_chips.history[-1]
+    assert row["chips"] == 2
+    assert row["U_elastic_Nmm_per_mm"] == pytest.approx(elastic_energy(K, final.u), rel=1e-9)
+
+
 def test_the_summary_reports_the_balance_through_the_schema(two_chips):
     result, depth = two_chips, two_chips.model.case.depth_mm
     data = summary(result, 1.0)

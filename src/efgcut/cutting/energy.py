@@ -9,8 +9,9 @@ Every term is cumulative from the start of the cut, in N mm per mm of cutting wi
   interval is the one of the increment's first equilibrium (`Increment.loaded_forces`), before its
   failure checks.
 - U, the elastic energy stored in the workpiece, 1/2 u^T K u with the stiffness of the current
-  damage state; it includes the supports' penalty terms (part of K; their share, small, is
-  U_supports).
+  damage state (where a chip completes, the damage that completed it, which the stiffness the
+  increment converged with does not hold yet); it includes the supports' penalty terms (part of
+  K; their share, small, is U_supports).
 - U_contact, the energy stored in the penalty contact springs: 1/2 f_N^2 / alpha_n (= 1/2 alpha_n
   g^2) plus 1/2 f_T^2 / alpha_t (the elastic part of the tangential spring) over the active points.
 - D_friction, the friction dissipation: at a slipping point, |f_T| (the mean of its values at the
@@ -20,10 +21,8 @@ Every term is cumulative from the start of the cut, in N mm per mm of cutting wi
 - E_chips, the energy that left with the removed chips: the elastic energy of a chip's points (in
   the damage state that completed it) and the contact energy of the contact points it took along.
 - E_released, the energy a removal releases from the workpiece that stays: the drop of U +
-  U_contact from just before the removal (with the damage that completed the chip, which the
-  completing increment's stiffness does not hold yet: that drop is failure's) to the first
-  equilibrium without the chip, less E_chips' share (the remaining workpiece springs back from
-  the tool it was loaded by through the chip).
+  U_contact from just before the removal to the first equilibrium without the chip, less E_chips'
+  share (the remaining workpiece springs back from the tool it was loaded by through the chip).
 - D_failure, the remainder W - U - U_contact - D_friction - E_chips - E_released: what instant (or
   progressive) degradation releases at fixed advance, and the round-off of the trapezoid rule where
   the contact set or a point's stick/slip changes within an increment.
@@ -149,9 +148,10 @@ class EnergyLedger:
         self.chips += chip
         self.released += released
 
-    def row(self, model, K: sp.spmatrix, u: np.ndarray, response: ContactResponse) -> dict:
-        """The history columns at a state (u with stiffness K, contact `response`) of `model`."""
-        U = elastic_energy(K, u)
+    def row(self, model, K: sp.spmatrix, u: np.ndarray, response: ContactResponse, release: float = 0.0) -> dict:
+        """The history columns at a state (u with stiffness K, contact `response`) of `model`;
+        release: what the state's damage releases beyond K's (`degradation_release`)."""
+        U = elastic_energy(K, u) - release
         supports = 0.0 if model.supports_stiffness is None else elastic_energy(model.supports_stiffness, u)
         C = contact_energy(model.contact_law, response)
         D = self.work - U - C - self.friction - self.chips - self.released

@@ -314,7 +314,10 @@ class Stepper:
         self.energy.advanced(state.advance, inc.loaded_forces[0], state.forces[0], inc.friction_dissipation)
 
     def _row(self, inc: Increment, chips: int) -> dict:
-        energy = self.energy.row(self.model, self.K, self.state.u, self.response)
+        state, release = self.state, 0.0
+        if self.stiffness_damage is not state.damage:  # a chip completed: K lacks its last damage
+            release = degradation_release(self.model, state.u, self.stiffness_damage, state.damage)
+        energy = self.energy.row(self.model, self.K, state.u, self.response, release)
         row = history_row(self.state, self.model.failure, inc.iterations, inc.rel_residual, inc.loops, chips, energy)
         self.history.append(row)
         self.emit(", ".join(f"{v:.6g}" if isinstance(v, float) else str(v) for v in row.values()))
@@ -386,9 +389,8 @@ class Stepper:
         self.force_scale = self.chips.force_scale(state, self.force_scale)
         cut = cut_chip(self.model, state, self.K, gone, self.tangent, self.patterns, self.counters, self.force_scale)
         removal = cut.removal
-        # stored before the removal, with the damage that completed the chip (its release is failure's)
+        # stored before the removal (with the damage that completed the chip: `_row`)
         stored = self.history[-1]["U_elastic_Nmm_per_mm"] + self.history[-1]["U_contact_Nmm_per_mm"]
-        stored -= degradation_release(self.model, state.u, self.stiffness_damage, state.damage)
         chip = self._chip_energy(gone, removal.kept_slaves)
         if cut.increment is not None:
             self.energy.removed(chip, stored - chip - cut.increment.loaded_energy)
