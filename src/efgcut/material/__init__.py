@@ -2,13 +2,19 @@
 the named materials with their sources (`library`)."""
 
 from .failure import (
+    FIBRE_CLOSED,
     LONGITUDINAL,
+    MATRIX_CLOSED,
+    N_CLOSURE,
+    PLANE_CLOSED,
     SEPARATION,
     SHEAR,
     TRANSVERSE,
     Degradation,
+    closure_flags,
     max_stress_modes,
     primary_index,
+    unilateral_factors,
 )
 from .library import MATERIALS, UD_GFRP, UD_GFRP_STRENGTHS, MaterialData
 from .orthotropic import (
@@ -23,13 +29,19 @@ from .orthotropic import (
 )
 
 __all__ = [
+    "FIBRE_CLOSED",
     "LONGITUDINAL",
+    "MATRIX_CLOSED",
+    "N_CLOSURE",
+    "PLANE_CLOSED",
     "SEPARATION",
     "SHEAR",
     "TRANSVERSE",
     "Degradation",
+    "closure_flags",
     "max_stress_modes",
     "primary_index",
+    "unilateral_factors",
     "MATERIALS",
     "MaterialData",
     "OrthotropicMaterial",

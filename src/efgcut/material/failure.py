@@ -54,3 +54,65 @@ class Degradation:
             hit = (modes & flag) > 0
             f[hit] = np.minimum(f[hit], fac)
         return f
+
+    def unilateral(self, modes: np.ndarray, closure: np.ndarray, shear_share: float) -> np.ndarray:
+        """(n, 3) factors of (n,) mode flags under unilateral degradation (`unilateral_factors`)
+        with (n,) closure bits: the fibre and separation modes crack across the fibres (a
+        separation's shear closes with the cutting plane), the transverse and shear modes along
+        them. With every crack open (closure 0) this is `factors` exactly."""
+        modes = np.asarray(modes)
+        flags = np.array([LONGITUDINAL, TRANSVERSE, SHEAR, SEPARATION])
+        rows = np.array([self.longitudinal, self.transverse, self.shear, self.longitudinal], float)
+        cracks = np.array([FIBRE_CLOSED, MATRIX_CLOSED, MATRIX_CLOSED, PLANE_CLOSED])
+        damage = ((modes[:, None] & flags[None]) > 0).astype(float)
+        return unilateral_factors(rows, damage, cracks, closure, shear_share)
+
+
+# --- unilateral degradation (crack closure), docs/model.md sec. 5.3 -------------------------
+#: Closure bits of a damaged point: the strain across each crack family is compressive.
+FIBRE_CLOSED, MATRIX_CLOSED, PLANE_CLOSED = 1, 2, 4
+N_CLOSURE = 8  # combinations of the three bits
+
+
+def closure_flags(
+    eps_material: np.ndarray, eps_yy: np.ndarray, previous: np.ndarray, fresh: np.ndarray, band: np.ndarray
+) -> np.ndarray:
+    """(n,) closure bits from the strains: eps_material (n, 3) in material axes (11, 22, 12),
+    eps_yy (n,) across the cutting plane. A crack family is closed while the normal strain across
+    it (eps_11 for a fibre crack, eps_22 for a matrix crack, eps_yy for the separated cutting
+    plane) is compressive. With hysteresis: a closed crack opens only above +band, an open one
+    closes only below -band (band (3,) strains for the three families); fresh (n,) points, newly
+    damaged, take the plain sign."""
+    strain = np.stack([eps_material[:, 0], eps_material[:, 1], eps_yy], axis=1)
+    bits = np.array([FIBRE_CLOSED, MATRIX_CLOSED, PLANE_CLOSED])
+    was = (np.asarray(previous)[:, None] & bits) > 0
+    band = np.where(np.asarray(fresh)[:, None], 0.0, np.asarray(band, float)[None, :])
+    closed = np.where(was, strain <= band, strain < -band)
+    return (closed * bits).sum(axis=1).astype(np.int64)
+
+
+def unilateral_factors(
+    rows: np.ndarray, damage: np.ndarray, cracks: np.ndarray, closure: np.ndarray, shear_share: float
+) -> np.ndarray:
+    """(n, 3) stiffness factors on (E1, E2, G12) under unilateral degradation.
+
+    rows (m, 3): each mode's factors at full damage (Table 2 rows); damage (n, m), 0..1; cracks
+    (m,): the closure bit of each mode's crack family, 0 for a mode that degrades symmetrically;
+    closure (n,): the points' closure bits. Mode k at damage d degrades property j to
+    1 - d (1 - rows[k, j]) (the symmetric law), except for a unilateral mode: its E1 factor is 1
+    while the fibre crack is closed, its E2 factor 1 while the matrix crack is closed, and across
+    its own closed crack its G12 factor is at least 1 - d (1 - shear_share). The point's factor is
+    the smallest over its modes, so with every crack open this is the symmetric law exactly."""
+    rows = np.asarray(rows, float)
+    d = np.asarray(damage, float)[:, :, None]
+    # at full damage the row itself (not 1 - (1 - f), which rounds)
+    g = np.where(d >= 1.0, rows[None], 1.0 - d * (1.0 - rows[None]))  # (n, m, 3)
+    closure = np.asarray(closure)[:, None]
+    cracks = np.asarray(cracks)[None, :]
+    unilateral = cracks > 0
+    g[..., 0] = np.where(unilateral & ((closure & FIBRE_CLOSED) > 0), 1.0, g[..., 0])
+    g[..., 1] = np.where(unilateral & ((closure & MATRIX_CLOSED) > 0), 1.0, g[..., 1])
+    own = unilateral & ((closure & cracks) > 0)
+    share = np.where(d[..., 0] >= 1.0, shear_share, 1.0 - d[..., 0] * (1.0 - shear_share))
+    g[..., 2] = np.where(own, np.maximum(g[..., 2], share), g[..., 2])
+    return g.min(axis=1) if g.shape[1] else np.ones((g.shape[0], 3))

@@ -113,6 +113,10 @@ class RotatedMaterial:
         """(..., 3) stresses (xx, yy, xy) to material axes (11, 22, 12)."""
         return np.einsum("ij,...j->...i", stress_rotation(self.theta_deg), stress_xy)
 
+    def to_material_strains(self, strain_xy: np.ndarray) -> np.ndarray:
+        """(..., 3) strains (xx, yy, gamma_xy) to material axes (11, 22, gamma_12)."""
+        return np.einsum("ij,...j->...i", strain_rotation(self.theta_deg), strain_xy)
+
     def rotated(self, delta_deg: float) -> RotatedMaterial:
         return replace(self, theta_deg=self.theta_deg + delta_deg)
 

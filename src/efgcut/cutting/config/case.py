@@ -271,6 +271,13 @@ class CuttingCase(BaseModel):
         description="seed: the paper's instant degradation at local stresses; nonlocal: the same scheme on "
         "effective stresses averaged over failure_length_mm; progressive: crack-band damage (experimental)",
     )
+    degradation_law: Literal["symmetric", "unilateral"] = Field(
+        "symmetric",
+        json_schema_extra=_unit("-"),
+        description="symmetric: a failed mode degrades in tension and compression alike (the paper); unilateral: "
+        "a crack degrades E1 and E2 only while the strain across it is tensile, and a closed crack keeps "
+        "degradation_transverse's G12 factor of shear (nonlocal and progressive models; docs/model.md, sec. 5.3)",
+    )
     criterion: Literal["max-stress", "hashin", "larc03"] = Field(
         "max-stress",
         json_schema_extra=_unit("-"),
@@ -704,6 +711,13 @@ def _check_solution(c: CuttingCase) -> None:
 
 
 def _check_failure(c: CuttingCase) -> None:
+    if c.failure_model == "seed" and c.degradation_law != "symmetric":
+        _bad(
+            "degradation_law",
+            f"{c.degradation_law!r} is not available with failure_model = 'seed', the paper's scheme, which "
+            "degrades symmetrically",
+            "use failure_model = 'nonlocal' or 'progressive', or degradation_law = 'symmetric'",
+        )
     # a depth small enough to fail this but not _check_cloud_size is refused here for the default
     # model (check_resources, which blames the depth alone, comes later): the fix names the depth
     if c.failure_model == "nonlocal" and not c.failure_length_mm <= c.depth_mm:

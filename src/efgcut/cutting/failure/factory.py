@@ -13,6 +13,7 @@ from ...assembly import Region
 from ...material import Degradation, RotatedMaterial, Strengths
 from ...material.damage import Criterion
 from .base import FailureModel
+from .closure import CrackClosure
 from .instant import AveragedStress, LocalStress, StressSampler, instant_failure
 from .progressive import build_progressive
 from .zone import CuttingZone
@@ -38,6 +39,10 @@ def build_failure(
     strengths = Strengths(case.XT, case.XC, case.YT, case.YC, case.S12)
     criterion = Criterion(case.criterion, g=case.G_mt / case.G_s, moduli=(case.E1, case.E2, case.nu12, case.G12))
     degradation = Degradation(case.degradation_longitudinal, case.degradation_transverse, case.degradation_shear)
+    closure = None
+    if case.degradation_law == "unilateral":
+        # a closed crack keeps the shear the paper's Table 2 leaves across a matrix crack
+        closure = CrackClosure.build(material, strengths, degradation.transverse[2])
     if case.failure_model == "progressive":
         return build_progressive(
             region,
@@ -51,6 +56,7 @@ def build_failure(
             cell_size,
             case.crack_band_factor,
             case.damage_tolerance,
+            closure,
         )
     return instant_failure(
         region,
@@ -61,4 +67,5 @@ def build_failure(
         zone,
         _sampler(case, region, zone, D_intact),
         criterion,
+        closure,
     )

@@ -30,6 +30,7 @@ from ...assembly import Region, strains, stresses
 from ...discretisation.neighbourhood import GriddedAverage
 from ...material import (
     LONGITUDINAL,
+    N_CLOSURE,
     SEPARATION,
     SHEAR,
     TRANSVERSE,
@@ -40,7 +41,8 @@ from ...material import (
     primary_index,
 )
 from ...material.damage import Criterion
-from .state import InstantState, failure_counts
+from .closure import CrackClosure
+from .state import InstantState, closure_changed, failure_counts
 from .zone import CuttingZone
 
 DEFAULT_CRITERION = Criterion()
@@ -145,8 +147,11 @@ class InstantFailure:
     shear_strength: float  # F_s, MPa
     zone: CuttingZone
     sampler: StressSampler
-    stiffness_table: np.ndarray  # (16, 3, 3) the stiffness of every combination of mode flags
+    # (16, 3, 3) the stiffness of every combination of mode flags; (16 x 8, 3, 3) with `closure`,
+    # row 8 modes + closure bits
+    stiffness_table: np.ndarray
     criterion: Criterion = DEFAULT_CRITERION
+    closure: CrackClosure | None = None  # None: symmetric degradation (the paper)
 
     @property
     def name(self) -> str:
@@ -157,11 +162,15 @@ class InstantFailure:
             modes=np.zeros(self.region.n_points, np.int64),
             plane_failed=np.zeros(len(self.zone.plane_points), bool),
             onset=False,
+            closure=None if self.closure is None else np.zeros(self.region.n_points, np.int64),
         )
 
+    def _table_rows(self, modes: np.ndarray, closure: np.ndarray | None) -> np.ndarray:
+        return modes if self.closure is None else modes * N_CLOSURE + closure
+
     def point_stiffness(self, state: InstantState, points: np.ndarray | None = None) -> np.ndarray:
-        modes = state.modes if points is None else state.modes[points]
-        return self.stiffness_table[modes]
+        rows = self._table_rows(state.modes, state.closure)
+        return self.stiffness_table[rows if points is None else rows[points]]
 
     def evaluate(self, u: np.ndarray, advance: float, state: InstantState) -> InstantState:
         modes = state.modes.copy()
@@ -181,10 +190,15 @@ class InstantFailure:
         if onset:
             # secondary criterion (eq. 22) in material axes at every integration point (the local
             # sampler with the stiffness of the state being checked, separation included)
-            sig = self.sampler.point_stress(u, self.stiffness_table[modes])
+            sig = self.sampler.point_stress(u, self.stiffness_table[self._table_rows(modes, state.closure)])
             modes |= self._secondary_modes(self.material.to_material_axes(sig))
         modes = state.chips.frozen(state.modes, modes)
-        return replace(state, modes=modes, plane_failed=plane_failed, onset=onset)
+        closure = None
+        if self.closure is not None:
+            eps = strains(self.region, u)
+            closure = self.closure.update(eps, state.closure, state.modes != 0, modes != 0)
+            closure = state.chips.frozen(state.closure, closure)
+        return replace(state, modes=modes, plane_failed=plane_failed, onset=onset, closure=closure)
 
     def _secondary_modes(self, sigma_material: np.ndarray) -> np.ndarray:
         """Mode flags the secondary criterion finds violated: the paper's eq. 22 exactly, or the
@@ -196,10 +210,10 @@ class InstantFailure:
         )
 
     def changed(self, old: InstantState, new: InstantState) -> bool:
-        return new.onset != old.onset or bool(np.any(new.modes != old.modes))
+        return new.onset != old.onset or bool(np.any(new.modes != old.modes)) or bool(closure_changed(old, new).any())
 
     def changed_points(self, old: InstantState, new: InstantState) -> np.ndarray:
-        return np.flatnonzero(new.modes != old.modes)
+        return np.flatnonzero((new.modes != old.modes) | closure_changed(old, new))
 
     def broken(self, state: InstantState) -> np.ndarray:
         return (state.modes & (LONGITUDINAL | SHEAR | SEPARATION)) > 0
@@ -236,12 +250,20 @@ def instant_failure(
     zone: CuttingZone,
     sampler: StressSampler,
     criterion: Criterion = DEFAULT_CRITERION,
+    closure: CrackClosure | None = None,
 ) -> InstantFailure:
-    """The instant model; plane_strengths: (F_n, F_s) on the cutting plane, MPa."""
-    # the stiffness of all 16 flag combinations: a look-up costs less than rotating per point
-    table = material.stiffness(degradation.factors(np.arange(2 * SEPARATION)))
+    """The instant model; plane_strengths: (F_n, F_s) on the cutting plane, MPa; closure: the
+    crack closure of unilateral degradation (None: the paper's symmetric degradation)."""
+    # the stiffness of all 16 flag combinations (x 8 closure bits): a look-up costs less than
+    # rotating per point
+    modes = np.arange(2 * SEPARATION)
+    if closure is None:
+        table = material.stiffness(degradation.factors(modes))
+    else:
+        m, c = np.repeat(modes, N_CLOSURE), np.tile(np.arange(N_CLOSURE), len(modes))
+        table = material.stiffness(degradation.unilateral(m, c, closure.shear_share))
     F_n, F_s = plane_strengths
-    return InstantFailure(region, material, strengths, degradation, F_n, F_s, zone, sampler, table, criterion)
+    return InstantFailure(region, material, strengths, degradation, F_n, F_s, zone, sampler, table, criterion, closure)
 
 
 def classified_modes(failed: np.ndarray, sigma_material: np.ndarray, s: Strengths) -> np.ndarray:

@@ -10,7 +10,17 @@ import scipy.sparse as sp
 
 from ...assembly import Region, stresses
 from ...errors import SettingError
-from ...material import LONGITUDINAL, SHEAR, TRANSVERSE, Degradation, RotatedMaterial, Strengths
+from ...material import (
+    FIBRE_CLOSED,
+    LONGITUDINAL,
+    MATRIX_CLOSED,
+    SHEAR,
+    TRANSVERSE,
+    Degradation,
+    RotatedMaterial,
+    Strengths,
+    unilateral_factors,
+)
 from ...material.damage import (
     MODE_LABELS,
     Criterion,
@@ -18,11 +28,15 @@ from ...material.damage import (
     dissipated_energy_density,
     softening_beta,
 )
-from .state import ProgressiveState, failure_counts
+from .closure import CrackClosure
+from .state import ProgressiveState, closure_changed, failure_counts
 from .zone import CuttingZone
 
 #: The factor channel (Table 2 row) each damage mode degrades with.
 _MODE_FLAG = np.array([LONGITUDINAL, LONGITUDINAL, TRANSVERSE, TRANSVERSE, SHEAR])
+#: Under unilateral degradation, the crack family of each mode whose closure restores stiffness:
+#: the tensile modes and shear; the compressive modes (a crushed or kinked point) stay symmetric.
+_MODE_CRACK = np.array([FIBRE_CLOSED, 0, MATRIX_CLOSED, 0, MATRIX_CLOSED])
 
 
 def mode_strength_modulus(s: Strengths, material: RotatedMaterial) -> tuple[np.ndarray, np.ndarray]:
@@ -65,6 +79,7 @@ class ProgressiveFailure:
     band_length: np.ndarray  # (n_zone,) l_c, mm
     tolerance: float = 0.05
     name: str = "progressive"
+    closure: CrackClosure | None = None  # None: symmetric degradation
 
     @cached_property
     def points(self) -> np.ndarray:
@@ -91,17 +106,22 @@ class ProgressiveFailure:
             modes=np.zeros(self.region.n_points, np.int64),
             index=np.zeros((len(self.points), 5)),
             damage=np.zeros((len(self.points), 5)),
+            closure=None if self.closure is None else np.zeros(self.region.n_points, np.int64),
         )
 
-    def factors(self, damage: np.ndarray) -> np.ndarray:
-        """(n, 3) stiffness factors on (E1, E2, G12) of (n, 5) damage."""
-        f = 1.0 - damage[:, :, None] * (1.0 - self._residual_factors[None])
-        return f.min(axis=1)
+    def factors(self, damage: np.ndarray, closure: np.ndarray | None = None) -> np.ndarray:
+        """(n, 3) stiffness factors on (E1, E2, G12) of (n, 5) damage; closure: (n,) the closure
+        bits under unilateral degradation (`efgcut.material.unilateral_factors`)."""
+        if self.closure is None or closure is None:
+            f = 1.0 - damage[:, :, None] * (1.0 - self._residual_factors[None])
+            return f.min(axis=1)
+        return unilateral_factors(self._residual_factors, damage, _MODE_CRACK, closure, self.closure.shear_share)
 
     def point_stiffness(self, state: ProgressiveState, points: np.ndarray | None = None) -> np.ndarray:
         n = self.region.n_points
         factors = np.ones((n, 3))
-        factors[self.points] = self.factors(state.damage)
+        closure = None if state.closure is None else state.closure[self.points]
+        factors[self.points] = self.factors(state.damage, closure)
         if points is not None:
             factors = factors[points]
         return self.material.stiffness(factors)
@@ -123,13 +143,29 @@ class ProgressiveFailure:
             flags = np.bitwise_or.reduce(np.where(full, _MODE_FLAG[None, :], 0), axis=1)
             modes = state.modes.copy()
             modes[self.points] = flags
-        return replace(state, modes=state.chips.frozen(state.modes, modes), index=index, damage=damage)
+        modes = state.chips.frozen(state.modes, modes)
+        return replace(state, modes=modes, index=index, damage=damage, closure=self._closure(eps, state, damage))
+
+    def _closure(self, eps: np.ndarray, state: ProgressiveState, damage: np.ndarray) -> np.ndarray | None:
+        """(n_ip,) closure bits of the damaged zone points at the zone's strains eps (n_zone, 3)."""
+        if self.closure is None:
+            return None
+        n = self.region.n_points
+        before = np.zeros(n, bool)
+        before[self.points] = np.any(state.damage > 0, axis=1)
+        now = np.zeros(n, bool)
+        now[self.points] = np.any(damage > 0, axis=1)
+        eps_all = np.zeros((n, 3))
+        eps_all[self.points] = eps
+        return state.chips.frozen(state.closure, self.closure.update(eps_all, state.closure, before, now))
 
     def changed(self, old: ProgressiveState, new: ProgressiveState) -> bool:
-        return bool(np.any(new.damage != old.damage))
+        return bool(np.any(new.damage != old.damage)) or bool(closure_changed(old, new).any())
 
     def changed_points(self, old: ProgressiveState, new: ProgressiveState) -> np.ndarray:
-        return self.points[np.any(new.damage != old.damage, axis=1)]
+        grown = np.zeros(self.region.n_points, bool)
+        grown[self.points] = np.any(new.damage != old.damage, axis=1)
+        return np.flatnonzero(grown | closure_changed(old, new))
 
     def broken(self, state: ProgressiveState) -> np.ndarray:
         cracked = np.zeros(self.region.n_points, bool)
@@ -180,6 +216,7 @@ def build_progressive(
     cell_size: np.ndarray,
     band_factor: float = 1.0,
     tolerance: float = 0.05,
+    closure: CrackClosure | None = None,
 ) -> ProgressiveFailure:
     """A ProgressiveFailure whose crack-band length is band_factor x the size of each point's
     cell (cell_size: (n_ip,) square root of the area of the point's background cell, mm)."""
@@ -210,4 +247,5 @@ def build_progressive(
         fracture_energy=G,
         band_length=band,
         tolerance=tolerance,
+        closure=closure,
     )

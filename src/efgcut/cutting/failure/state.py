@@ -66,12 +66,15 @@ class InstantState(_WithChips):
 
     modes: (n_ip,) bit flags of the failure modes each point has (LONGITUDINAL, TRANSVERSE,
     SHEAR, SEPARATION). plane_failed: (n_plane,) the primary criterion met at the cutting-plane
-    points. onset: chip formation has begun (the secondary criterion is active)."""
+    points. onset: chip formation has begun (the secondary criterion is active). closure: (n_ip,)
+    the closure bits of the damaged points under unilateral degradation (`closure.py`), None
+    under the symmetric law."""
 
     modes: np.ndarray
     plane_failed: np.ndarray
     onset: bool
     chips: ChipMasks = field(default_factory=ChipMasks)
+    closure: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -80,18 +83,28 @@ class ProgressiveState(_WithChips):
 
     index: (n_zone, 5) the largest failure index each chip-zone point has seen per mode (FT, FC,
     MT, MC, S); damage: (n_zone, 5) the damage its stiffness carries, 0..1; modes: (n_ip,) the
-    flags of the modes fully damaged at each point."""
+    flags of the modes fully damaged at each point; closure: as for `InstantState`."""
 
     modes: np.ndarray
     index: np.ndarray
     damage: np.ndarray
     chips: ChipMasks = field(default_factory=ChipMasks)
+    closure: np.ndarray | None = None
     #: no cutting-plane criterion: nothing fails on the plane as such
     plane_failed = np.zeros(0, bool)
 
 
 #: The state of any failure model (for annotations).
 DamageState = InstantState | ProgressiveState
+
+
+def closure_changed(old: DamageState, new: DamageState) -> np.ndarray:
+    """(n_ip,) the points whose closure bits differ between the states (none under the
+    symmetric law)."""
+    if new.closure is None:
+        return np.zeros(len(new.modes), bool)
+    before = np.zeros_like(new.closure) if old.closure is None else old.closure
+    return new.closure != before
 
 
 def failure_counts(state: DamageState) -> dict[str, int]:
