@@ -41,7 +41,7 @@ from ...material import (
     primary_index,
 )
 from ...material.damage import Criterion
-from .closure import CrackClosure
+from .closure import ClosureState, CrackClosure
 from .state import InstantState, closure_changed, failure_counts
 from .zone import CuttingZone
 
@@ -162,11 +162,11 @@ class InstantFailure:
             modes=np.zeros(self.region.n_points, np.int64),
             plane_failed=np.zeros(len(self.zone.plane_points), bool),
             onset=False,
-            closure=None if self.closure is None else np.zeros(self.region.n_points, np.int64),
+            closure=None if self.closure is None else ClosureState.initial(self.region.n_points),
         )
 
-    def _table_rows(self, modes: np.ndarray, closure: np.ndarray | None) -> np.ndarray:
-        return modes if self.closure is None else modes * N_CLOSURE + closure
+    def _table_rows(self, modes: np.ndarray, closure: ClosureState | None) -> np.ndarray:
+        return modes if self.closure is None or closure is None else modes * N_CLOSURE + closure.bits
 
     def point_stiffness(self, state: InstantState, points: np.ndarray | None = None) -> np.ndarray:
         rows = self._table_rows(state.modes, state.closure)
@@ -196,8 +196,8 @@ class InstantFailure:
         closure = None
         if self.closure is not None:
             eps = strains(self.region, u)
-            closure = self.closure.update(eps, state.closure, state.modes != 0, modes != 0)
-            closure = state.chips.frozen(state.closure, closure)
+            removed = state.chips.removed
+            closure = self.closure.update(eps, state.closure, state.modes != 0, modes != 0, advance, removed)
         return replace(state, modes=modes, plane_failed=plane_failed, onset=onset, closure=closure)
 
     def _secondary_modes(self, sigma_material: np.ndarray) -> np.ndarray:

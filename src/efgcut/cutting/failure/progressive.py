@@ -28,7 +28,7 @@ from ...material.damage import (
     dissipated_energy_density,
     softening_beta,
 )
-from .closure import CrackClosure
+from .closure import ClosureState, CrackClosure
 from .state import ProgressiveState, closure_changed, failure_counts
 from .zone import CuttingZone
 
@@ -106,7 +106,7 @@ class ProgressiveFailure:
             modes=np.zeros(self.region.n_points, np.int64),
             index=np.zeros((len(self.points), 5)),
             damage=np.zeros((len(self.points), 5)),
-            closure=None if self.closure is None else np.zeros(self.region.n_points, np.int64),
+            closure=None if self.closure is None else ClosureState.initial(self.region.n_points),
         )
 
     def factors(self, damage: np.ndarray, closure: np.ndarray | None = None) -> np.ndarray:
@@ -120,7 +120,7 @@ class ProgressiveFailure:
     def point_stiffness(self, state: ProgressiveState, points: np.ndarray | None = None) -> np.ndarray:
         n = self.region.n_points
         factors = np.ones((n, 3))
-        closure = None if state.closure is None else state.closure[self.points]
+        closure = None if state.closure is None else state.closure.bits[self.points]
         factors[self.points] = self.factors(state.damage, closure)
         if points is not None:
             factors = factors[points]
@@ -144,9 +144,12 @@ class ProgressiveFailure:
             modes = state.modes.copy()
             modes[self.points] = flags
         modes = state.chips.frozen(state.modes, modes)
-        return replace(state, modes=modes, index=index, damage=damage, closure=self._closure(eps, state, damage))
+        closure = self._closure(eps, state, damage, advance)
+        return replace(state, modes=modes, index=index, damage=damage, closure=closure)
 
-    def _closure(self, eps: np.ndarray, state: ProgressiveState, damage: np.ndarray) -> np.ndarray | None:
+    def _closure(
+        self, eps: np.ndarray, state: ProgressiveState, damage: np.ndarray, advance: float
+    ) -> ClosureState | None:
         """(n_ip,) closure bits of the damaged zone points at the zone's strains eps (n_zone, 3)."""
         if self.closure is None:
             return None
@@ -157,7 +160,7 @@ class ProgressiveFailure:
         now[self.points] = np.any(damage > 0, axis=1)
         eps_all = np.zeros((n, 3))
         eps_all[self.points] = eps
-        return state.chips.frozen(state.closure, self.closure.update(eps_all, state.closure, before, now))
+        return self.closure.update(eps_all, state.closure, before, now, advance, state.chips.removed)
 
     def changed(self, old: ProgressiveState, new: ProgressiveState) -> bool:
         return bool(np.any(new.damage != old.damage)) or bool(closure_changed(old, new).any())

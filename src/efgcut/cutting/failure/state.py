@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ...material import LONGITUDINAL, SHEAR, TRANSVERSE
+from .closure import ClosureState
 
 #: Failure-mode columns of the history, in order.
 MODE_COLUMNS = {
@@ -66,15 +67,15 @@ class InstantState(_WithChips):
 
     modes: (n_ip,) bit flags of the failure modes each point has (LONGITUDINAL, TRANSVERSE,
     SHEAR, SEPARATION). plane_failed: (n_plane,) the primary criterion met at the cutting-plane
-    points. onset: chip formation has begun (the secondary criterion is active). closure: (n_ip,)
-    the closure bits of the damaged points under unilateral degradation (`closure.py`), None
-    under the symmetric law."""
+    points. onset: chip formation has begun (the secondary criterion is active). closure: the
+    closure bits of the damaged points under unilateral degradation (`closure.py`), None under
+    the symmetric law."""
 
     modes: np.ndarray
     plane_failed: np.ndarray
     onset: bool
     chips: ChipMasks = field(default_factory=ChipMasks)
-    closure: np.ndarray | None = None
+    closure: ClosureState | None = None
 
 
 @dataclass(frozen=True)
@@ -89,7 +90,7 @@ class ProgressiveState(_WithChips):
     index: np.ndarray
     damage: np.ndarray
     chips: ChipMasks = field(default_factory=ChipMasks)
-    closure: np.ndarray | None = None
+    closure: ClosureState | None = None
     #: no cutting-plane criterion: nothing fails on the plane as such
     plane_failed = np.zeros(0, bool)
 
@@ -103,8 +104,9 @@ def closure_changed(old: DamageState, new: DamageState) -> np.ndarray:
     symmetric law)."""
     if new.closure is None:
         return np.zeros(len(new.modes), bool)
-    before = np.zeros_like(new.closure) if old.closure is None else old.closure
-    return new.closure != before
+    if old.closure is None:
+        return new.closure.bits != 0
+    return new.closure.bits != old.closure.bits
 
 
 def failure_counts(state: DamageState) -> dict[str, int]:
