@@ -57,9 +57,9 @@ class Degradation:
 
     def unilateral(self, modes: np.ndarray, closure: np.ndarray, shear_share: float) -> np.ndarray:
         """(n, 3) factors of (n,) mode flags under unilateral degradation (`unilateral_factors`)
-        with (n,) closure bits: the fibre and separation modes crack across the fibres (a
-        separation's shear closes with the cutting plane), the transverse and shear modes along
-        them. With every crack open (closure 0) this is `factors` exactly."""
+        with (n,) closure bits: the fibre mode cracks across the fibres, the transverse and shear
+        modes along them, the separation along the cutting plane. With every crack open (closure
+        0) this is `factors` exactly."""
         modes = np.asarray(modes)
         flags = np.array([LONGITUDINAL, TRANSVERSE, SHEAR, SEPARATION])
         rows = np.array([self.longitudinal, self.transverse, self.shear, self.longitudinal], float)
@@ -99,20 +99,18 @@ def unilateral_factors(
     rows (m, 3): each mode's factors at full damage (Table 2 rows); damage (n, m), 0..1; cracks
     (m,): the closure bit of each mode's crack family, 0 for a mode that degrades symmetrically;
     closure (n,): the points' closure bits. Mode k at damage d degrades property j to
-    1 - d (1 - rows[k, j]) (the symmetric law), except for a unilateral mode: its E1 factor is 1
-    while the fibre crack is closed, its E2 factor 1 while the matrix crack is closed, and across
-    its own closed crack its G12 factor is at least 1 - d (1 - shear_share). The point's factor is
-    the smallest over its modes, so with every crack open this is the symmetric law exactly."""
+    1 - d (1 - rows[k, j]) (the symmetric law) while its crack is open; while it is closed the
+    mode leaves E1 and E2 intact and G12 at no less than 1 - d (1 - shear_share). The point's
+    factor is the smallest over its modes, so with every crack open this is the symmetric law
+    exactly."""
     rows = np.asarray(rows, float)
     d = np.asarray(damage, float)[:, :, None]
     # at full damage the row itself (not 1 - (1 - f), which rounds)
     g = np.where(d >= 1.0, rows[None], 1.0 - d * (1.0 - rows[None]))  # (n, m, 3)
-    closure = np.asarray(closure)[:, None]
     cracks = np.asarray(cracks)[None, :]
-    unilateral = cracks > 0
-    g[..., 0] = np.where(unilateral & ((closure & FIBRE_CLOSED) > 0), 1.0, g[..., 0])
-    g[..., 1] = np.where(unilateral & ((closure & MATRIX_CLOSED) > 0), 1.0, g[..., 1])
-    own = unilateral & ((closure & cracks) > 0)
+    closed = (cracks > 0) & ((np.asarray(closure)[:, None] & cracks) > 0)  # (n, m)
     share = np.where(d[..., 0] >= 1.0, shear_share, 1.0 - d[..., 0] * (1.0 - shear_share))
-    g[..., 2] = np.where(own, np.maximum(g[..., 2], share), g[..., 2])
+    g[..., 0] = np.where(closed, 1.0, g[..., 0])
+    g[..., 1] = np.where(closed, 1.0, g[..., 1])
+    g[..., 2] = np.where(closed, np.maximum(g[..., 2], share), g[..., 2])
     return g.min(axis=1) if g.shape[1] else np.ones((g.shape[0], 3))
