@@ -275,8 +275,9 @@ class CuttingCase(BaseModel):
         "symmetric",
         json_schema_extra=_unit("-"),
         description="symmetric: a failed mode degrades in tension and compression alike (the paper); unilateral: "
-        "a crack degrades E1 and E2 only while the strain across it is tensile, and a closed crack keeps "
-        "degradation_transverse's G12 factor of shear (nonlocal and progressive models; docs/model.md, sec. 5.3)",
+        "a failed mode degrades only while its crack is open (tensile strain across it); closed, it leaves E1 and "
+        "E2 intact and G12 at degradation_transverse's factor (nonlocal and progressive models; docs/model.md, "
+        "sec. 5.3)",
     )
     criterion: Literal["max-stress", "hashin", "larc03"] = Field(
         "max-stress",
