@@ -11,11 +11,13 @@ stiffness changed, and whether the chip is complete; it never looks inside the s
   ("nonlocal") stress sampler;
 - progressive.py: crack-band damage ("progressive");
 - state.py: a state per model, and the chip-removal masks both carry;
+- closure.py: crack closure for unilateral degradation (the closure bits a state carries);
 - factory.py: the model a case asks for (where a new model is added);
 - stiffness.py: the stiffness change of degraded points; subsurface.py: damage below the cut.
 """
 
 from .base import FailureModel
+from .closure import CLOSURE_BAND, MAX_FLIPS, ClosureState, CrackClosure
 from .factory import build_failure
 from .instant import AveragedStress, InstantFailure, LocalStress, StressSampler, classified_modes, instant_failure
 from .progressive import FULLY_DAMAGED, ProgressiveFailure, build_progressive, mode_strength_modulus
@@ -25,11 +27,15 @@ from .subsurface import SUBSURFACE_MODES, subsurface_damage
 from .zone import CuttingZone, build_cutting_zone
 
 __all__ = [
+    "CLOSURE_BAND",
     "FULLY_DAMAGED",
+    "MAX_FLIPS",
     "MODE_COLUMNS",
     "SUBSURFACE_MODES",
     "AveragedStress",
     "ChipMasks",
+    "ClosureState",
+    "CrackClosure",
     "CuttingZone",
     "DamageState",
     "FailureModel",
