@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ...material import LONGITUDINAL, SHEAR, TRANSVERSE
+from .closure import ClosureState
 
 #: Failure-mode columns of the history, in order.
 MODE_COLUMNS = {
@@ -66,12 +67,15 @@ class InstantState(_WithChips):
 
     modes: (n_ip,) bit flags of the failure modes each point has (LONGITUDINAL, TRANSVERSE,
     SHEAR, SEPARATION). plane_failed: (n_plane,) the primary criterion met at the cutting-plane
-    points. onset: chip formation has begun (the secondary criterion is active)."""
+    points. onset: chip formation has begun (the secondary criterion is active). closure: the
+    closure bits of the damaged points under unilateral degradation (`closure.py`), None under
+    the symmetric law."""
 
     modes: np.ndarray
     plane_failed: np.ndarray
     onset: bool
     chips: ChipMasks = field(default_factory=ChipMasks)
+    closure: ClosureState | None = None
 
 
 @dataclass(frozen=True)
@@ -80,18 +84,29 @@ class ProgressiveState(_WithChips):
 
     index: (n_zone, 5) the largest failure index each chip-zone point has seen per mode (FT, FC,
     MT, MC, S); damage: (n_zone, 5) the damage its stiffness carries, 0..1; modes: (n_ip,) the
-    flags of the modes fully damaged at each point."""
+    flags of the modes fully damaged at each point; closure: as for `InstantState`."""
 
     modes: np.ndarray
     index: np.ndarray
     damage: np.ndarray
     chips: ChipMasks = field(default_factory=ChipMasks)
+    closure: ClosureState | None = None
     #: no cutting-plane criterion: nothing fails on the plane as such
     plane_failed = np.zeros(0, bool)
 
 
 #: The state of any failure model (for annotations).
 DamageState = InstantState | ProgressiveState
+
+
+def closure_changed(old: DamageState, new: DamageState) -> np.ndarray:
+    """(n_ip,) the points whose closure bits differ between the states (none under the
+    symmetric law)."""
+    if new.closure is None:
+        return np.zeros(len(new.modes), bool)
+    if old.closure is None:
+        return new.closure.bits != 0
+    return new.closure.bits != old.closure.bits
 
 
 def failure_counts(state: DamageState) -> dict[str, int]:
