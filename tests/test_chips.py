@@ -205,3 +205,32 @@ def test_paraview_shows_a_removed_chip_gone(two_chips, tmp_path):
     assert len(after.points) == result.model.region.n_points - int(removed.sum())
     nodes_after = meshio.read(tmp_path / "vtk" / "workpiece_0001.vtu")
     assert len(nodes_after.points) < result.model.region.n_nodes
+
+
+@pytest.mark.parametrize("where", ["removal", "later increment"])
+def test_a_factorisation_that_fails_after_a_chip_ends_the_cut_with_its_results(monkeypatch, where):
+    """A stiffness that cannot be factorised after the first chip (e.g. a piece the removal left
+    held by nothing) ends the cut like a solve that does not converge: the chips cut so far and
+    their forces are the result, stop_reason says why."""
+    import efgcut.cutting.chips as chips_module
+    import efgcut.cutting.simulation as simulation_module
+    from efgcut.errors import SolverError
+
+    def fail(*args, **kwargs):
+        raise SolverError("PARDISO could not factorise the tangent (test)")
+
+    if where == "removal":
+        monkeypatch.setattr(chips_module, "initial_tangent", fail)
+    else:
+        real = simulation_module.solve_increment
+
+        def fail_after_a_removal(model, base, *args, **kwargs):
+            if base.damage.chips.removed is not None:
+                fail()
+            return real(model, base, *args, **kwargs)
+
+        monkeypatch.setattr(simulation_module, "solve_increment", fail_after_a_removal)
+    r = simulate(build_model(make_case(nodes=1200, fibre_angle_deg=90.0, chips=3)))
+    assert r.stop_reason == "no_convergence" and len(r.chips) == 1 and r.chip_complete
+    assert "could not be factorised" in r.stop_message and "(test)" in r.stop_message
+    assert r.cutting_force > 0 and r.history

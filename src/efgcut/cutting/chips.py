@@ -48,7 +48,7 @@ import scipy.sparse as sp
 from scipy.spatial import cKDTree
 
 from ..assembly import assemble_stiffness, vector_operator
-from ..errors import SingularMomentMatrixError
+from ..errors import SingularMomentMatrixError, SolverError
 from ..material import SEPARATION
 from ..shape.mls import shape_functions
 from ..solver import PatternSolver
@@ -315,7 +315,7 @@ class ChipCut:
 
     removal: Removal
     increment: Increment | None
-    error: NewtonFailure | None = None
+    error: NewtonFailure | SolverError | None = None
 
 
 def cut_chip(
@@ -344,9 +344,11 @@ def cut_chip(
         slave_positions=new.slave_points + (new.slave_rows @ removal.u).reshape(-1, 2),
     )
     counters.times["assembly"] += time.perf_counter() - t
-    strategy = initial_tangent(tangent, new, removal.stiffness, counters, patterns)[0]
-    eq = Equilibrium(new, removal.stiffness, strategy, counters, force_scale)
     try:
+        # a stiffness the removal left singular (a piece held by nothing) fails its factorisation:
+        # like a solve that does not converge, it ends the cut with what has converged
+        strategy = initial_tangent(tangent, new, removal.stiffness, counters, patterns)[0]
+        eq = Equilibrium(new, removal.stiffness, strategy, counters, force_scale)
         return ChipCut(removal, solve_increment(new, base, eq, removal.stiffness, state.advance, counters))
-    except NewtonFailure as why:
+    except (NewtonFailure, SolverError) as why:
         return ChipCut(removal, None, why)

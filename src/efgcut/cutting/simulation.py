@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import ConvergenceError
+from ..errors import ConvergenceError, SolverError
 from ..solver.threads import with_serial_openblas
 from .chips import ChipRecord, chip_points, cut_chip
 from .config import CuttingCase
@@ -343,6 +343,15 @@ class Stepper:
             inc = solve_increment(self.model, self.state, self.eq, self.K, target, self.counters)
         except NewtonFailure as why:
             return self._cut_back(target, why)
+        except SolverError as err:
+            if not self.chips.records:
+                raise
+            # after a chip, what has converged is a result: a factorisation that fails ends the cut
+            return self._end(
+                StopReason.NO_CONVERGENCE,
+                f"the tangent could not be factorised at tool advance {target:.6g} mm after chip "
+                f"{len(self.chips.records)} ({err})",
+            )
         self.cutback.succeeded()
         self.counters.increments += 1
         self._commit(inc)
@@ -402,6 +411,13 @@ class Stepper:
             f"# chip {n} removed at advance {state.advance:.6f} mm: {removal.points} integration points, "
             f"{removal.area_mm2:.4g} mm^2, {int(removal.pinned_nodes.sum())} nodes pinned"
         )
+        if isinstance(cut.error, SolverError):
+            return self._end(
+                StopReason.NO_CONVERGENCE,
+                f"the stiffness of the workpiece left after chip {n} (removed at tool advance {state.advance:.6g} mm) "
+                f"could not be factorised: most likely a piece of material the removal left held by nothing "
+                f"({cut.error})",
+            )
         if cut.error is not None:
             return self._end(
                 StopReason.NO_CONVERGENCE,
