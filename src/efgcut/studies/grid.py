@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import functools
 import hashlib
 import itertools
 import json
@@ -10,8 +9,8 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..cutting.config import LIMIT_SETTINGS, CuttingCase, canonical_key, make_case, parse_values
-from ..cutting.config.grid import GRID_SETTINGS, finest_spacing
+from ..cutting.config import LIMIT_SETTINGS, canonical_key, make_case, parse_values
+from ..cutting.config.grid import finest_spacing
 from ..cutting.config.text import is_table_setting, unique_values
 from ..cutting.resources import check_resources
 from ..errors import EfgcutError
@@ -104,17 +103,9 @@ def case_id(settings: dict) -> str:
     so it enters as the cloud it builds (two targets that build the same cloud are one case)."""
     c = make_case(**settings)
     identity = c.model_dump(mode="json", exclude={*LIMIT_SETTINGS, "nodes"})
-    identity["cloud_finest_cell_mm"] = _finest_cell(tuple(getattr(c, k) for k in (*GRID_SETTINGS, "nodes")))
+    identity["cloud_finest_cell_mm"] = f"{finest_spacing(c):.12g}"
     digest = hashlib.sha1(json.dumps(identity, sort_keys=True).encode()).hexdigest()[:10]
     return f"rake{c.rake_deg:g}-theta{c.fibre_angle_deg:g}-{digest}"
-
-
-@functools.lru_cache(maxsize=4096)
-def _finest_cell(cloud: tuple) -> str:
-    """The finest cell of the cloud these settings build, as stable text (GRID_SETTINGS + nodes)."""
-    # validated already as part of its case: only the grid's settings are read
-    case = CuttingCase.model_construct(**dict(zip((*GRID_SETTINGS, "nodes"), cloud)))
-    return f"{finest_spacing(case):.12g}"
 
 
 def build_sweep(study: str | None, axes_text: dict[str, str], config: Path | None, max_cases: int = MAX_CASES) -> Sweep:

@@ -5,6 +5,8 @@ anything is built. `efgcut.cutting.geometry` builds the cells and the cloud on t
 
 from __future__ import annotations
 
+import functools
+from types import SimpleNamespace
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -60,7 +62,14 @@ def graded_lines(
 def finest_spacing(case: CuttingCase) -> float:
     """The finest cell size (mm) of the cloud built for case.nodes: found by bisection on the node
     count, which follows from the grid lines without building the cloud. Two node counts that give
-    the same spacing build the same cloud."""
+    the same spacing build the same cloud. Computed once per cloud (validation, the workpiece and
+    a sweep's case ids all ask for it)."""
+    return _finest_spacing(tuple(getattr(case, k) for k in (*GRID_SETTINGS, "nodes")))
+
+
+@functools.lru_cache(maxsize=4096)
+def _finest_spacing(cloud: tuple) -> float:
+    case = SimpleNamespace(**dict(zip((*GRID_SETTINGS, "nodes"), cloud)))
     lo, hi = case.depth_mm / 200.0, case.depth_mm
     best = None
     for _ in range(60):
