@@ -4,10 +4,10 @@ import subprocess
 import sys
 
 import pytest
+from conftest import cli
 
 import efgcut.bench
 import efgcut.verification
-from efgcut import cli as efgcut_cli
 from efgcut.bench import in_child
 from efgcut.errors import Interrupted
 from efgcut.verification import Check, cantilever_study, checks
@@ -15,21 +15,6 @@ from efgcut.verification import Check, cantilever_study, checks
 
 def run(*args):
     return subprocess.run([sys.executable, "-m", "efgcut.cli", *args], capture_output=True, text=True)
-
-
-def cli(capsys, *args):
-    """`efgcut ARGS` in this process; returns (exit status, stdout, stderr)."""
-    saved = sys.argv
-    sys.argv = ["efgcut", *args]
-    try:
-        efgcut_cli.main()
-        code = 0
-    except SystemExit as stop:
-        code = stop.code if isinstance(stop.code, int) else (0 if stop.code is None else 1)
-    finally:
-        sys.argv = saved
-    captured = capsys.readouterr()
-    return code, captured.out, captured.err
 
 
 @pytest.mark.slow

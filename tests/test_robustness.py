@@ -17,9 +17,9 @@ from pathlib import Path
 from typing import get_origin
 
 import pytest
+from conftest import cli
 
 import efgcut
-from efgcut import cli as efgcut_cli
 from efgcut.cutting.config import CuttingCase, allowed_range, derived_table, make_case
 from efgcut.cutting.model import build_model
 from efgcut.cutting.resources import check_resources, estimate
@@ -39,22 +39,6 @@ from efgcut.studies.sweep import EVENTS_FILE, LOCK_FILE, check_scheduler_address
 TINY = {"nodes": 300, "max_advance_mm": 0.01}
 TINY_ARGS = ["--nodes", "300", "--set", "max_advance_mm=0.01"]
 REPO = Path(__file__).resolve().parents[1]
-
-
-def cli(capsys, *args):
-    """`efgcut ARGS` in this process (fast); returns (exit status, stdout, stderr). An exception
-    that escapes main() (what a user would see as a traceback) fails the test by itself."""
-    saved = sys.argv
-    sys.argv = ["efgcut", *args]
-    try:
-        efgcut_cli.main()
-        code = 0
-    except SystemExit as stop:
-        code = stop.code if isinstance(stop.code, int) else (0 if stop.code is None else 1)
-    finally:
-        sys.argv = saved
-    captured = capsys.readouterr()
-    return code, captured.out, captured.err
 
 
 def efgcut_args(*args):

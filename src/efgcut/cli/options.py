@@ -22,8 +22,8 @@ def setting_help(name: str, as_list: bool = False) -> str:
     field = CuttingCase.model_fields[name]
     unit = (field.json_schema_extra or {}).get("unit", "-")
     rng = allowed_range(name)
-    choices = setting_choices(name)
-    allowed = " or ".join(choices) if choices else rng
+    allowed_values = choices(name)
+    allowed = " or ".join(allowed_values) if allowed_values else rng
     default = (
         "unset"
         if field.default is None
@@ -35,11 +35,6 @@ def setting_help(name: str, as_list: bool = False) -> str:
     head = f"Comma-separated values of: {text}" if as_list else text
     # help is rendered as rich markup: a description's "[...]" must stay text
     return escape(f"{head}{'' if unit == '-' else ', ' + unit} ({allowed + '; ' if allowed else ''}default {default}).")
-
-
-def setting_choices(name: str) -> list[str]:
-    """The values a choice setting allows ([] for other settings)."""
-    return choices(name)
 
 
 def _option_type(name: str, as_list: bool):
