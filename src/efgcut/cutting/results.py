@@ -85,13 +85,10 @@ def contact_share(result: SimulationResult) -> float | None:
     """The fraction of the advance after the first chip during which any contact point is active:
     over the advance the mean forces cover (steady_advance_mm), each increment counted by its
     length when its converged state has contact. None for a single chip."""
-    if not result.steady:
-        return None
-    lo, hi = result.steady["from_mm"], result.steady["to_mm"]
-    rows = [r for r in result.history if lo - 1e-15 <= r["advance_mm"] <= hi + 1e-15]
-    if len(rows) < 2 or hi - lo <= 0:
-        return None
-    return _touching_share(rows, "active_contacts")
+    from .simulation import steady_rows  # deferred, as in tool_parts
+
+    rows = steady_rows(result.history, result.chips)
+    return _touching_share(rows, "active_contacts") if rows else None
 
 
 # --- forces by tool part (rake face, edge, clearance face) ----------------------------------
