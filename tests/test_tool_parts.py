@@ -194,3 +194,20 @@ def test_the_parts_sum_to_the_totals_on_a_cut_with_an_edge_radius(rounded_cut):
     for force in ("cutting", "thrust"):
         total = sum(parts[p][f"mean_{force}_force"] for p in TOOL_PARTS)
         assert total == pytest.approx(getattr(result, f"mean_{force}_force"), abs=1e-12)
+
+
+@pytest.mark.parametrize("rake, clearance", [(-5.0, 6.0), (5.0, 6.0), (30.0, 3.0), (10.0, 10.0)])
+@pytest.mark.parametrize("radius", [0.0, 0.005, 0.05])
+def test_the_tool_bottoms_out_on_the_cutting_plane_with_its_rake_face_on_the_step(rake, clearance, radius):
+    """The depth of cut is measured to the lowest point of the edge; the rake face stays on the
+    line of the step face through the corner (x0, y_c), so that nothing starts inside the tool."""
+    corner = (4.0, 4.8)
+    tool = RigidTool.on_plane(rake, clearance, radius, corner)
+    outline = tool.outline(0.0, n_arc=4001)
+    assert outline[:, 1].min() == pytest.approx(corner[1], abs=1e-9 + 1e-6 * radius)
+    face = np.array(corner) + np.outer(np.linspace(0.1, 0.2, 5), tool.rake_dir)
+    np.testing.assert_allclose(tool.query(face, 0.0).gap, 0.0, atol=1e-12)
+    # the arc's bottom: the apex's height less the radius, a small fraction of the radius
+    assert 0.0 <= tool.lift <= 0.25 * radius
+    if radius == 0.0:
+        assert tool.tip == corner

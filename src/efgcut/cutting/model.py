@@ -162,7 +162,7 @@ def _supports_stiffness(
 def _tool(case: CuttingCase, wp: Workpiece) -> RigidTool:
     # the machined surface that a removed chip leaves passes under an edge rounded to at least a
     # quarter of the finest cell (chips.py); nothing else sees that radius
-    return RigidTool(
+    return RigidTool.on_plane(
         case.rake_deg, case.clearance_deg, case.edge_radius_mm, (wp.x_tip, wp.y_cut), passing_radius=0.25 * wp.h_fine
     )
 

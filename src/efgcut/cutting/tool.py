@@ -83,6 +83,29 @@ class RigidTool:
         a = np.deg2rad(self.clearance_deg)
         return np.array([-np.sin(a), -np.cos(a)])
 
+    @classmethod
+    def on_plane(
+        cls, rake_deg: float, clearance_deg: float, edge_radius: float, corner: tuple[float, float], **kw
+    ) -> RigidTool:
+        """The tool whose lowest point lies at the height of `corner` (x0, y_c), its rake face on the
+        line through the corner: a sharp tool's tip is the corner; a rounded edge's arc bottoms out
+        on the cutting plane, so that the depth of cut is measured to the surface the edge leaves
+        (the uncut chip thickness of orthogonal cutting) and the tool is the sharp one moved along
+        its rake face by `lift`."""
+        sharp = cls(rake_deg, clearance_deg, edge_radius, corner, **kw)
+        lift = sharp.lift
+        g = np.deg2rad(rake_deg)
+        return replace(sharp, tip=(corner[0] + lift * np.tan(g), corner[1] - lift))
+
+    @property
+    def lift(self) -> float:
+        """How far (mm) the lowest point of the rounded edge lies above the tip of the sharp wedge
+        its faces make (0 for a sharp tool): with a positive clearance the arc's bottom, the
+        apex's height less the radius."""
+        if self.edge_radius <= 0:
+            return 0.0
+        return float(self.apex(0.0)[1] - self.tip[1] - self.edge_radius)
+
     def apex(self, advance: float) -> np.ndarray:
         """Apex of the inner (shrunk) wedge at a tool advance (mm)."""
         tip = np.array(self.tip) + [advance, 0.0]

@@ -32,6 +32,14 @@ def max_stress_modes(sigma_material: np.ndarray, s: Strengths) -> np.ndarray:
     return modes
 
 
+def max_stress_index(sigma_material: np.ndarray, s: Strengths) -> np.ndarray:
+    """(n,) the largest stress over its strength of eq. (22) (1 where a point initiates failure)."""
+    s11, s22, t12 = sigma_material[..., 0], sigma_material[..., 1], sigma_material[..., 2]
+    fibre = np.abs(s11) / np.where(s11 >= 0, s.XT, s.XC)
+    matrix = np.abs(s22) / np.where(s22 >= 0, s.YT, s.YC)
+    return np.maximum(np.maximum(fibre, matrix), np.abs(t12) / s.S12)
+
+
 @dataclass(frozen=True)
 class Degradation:
     """Factors on (E1, E2, G12) per failure mode (the paper's Table 2). Separation on the cutting plane

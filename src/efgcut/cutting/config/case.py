@@ -280,6 +280,22 @@ class CuttingCase(BaseModel):
         "E2 intact and G12 at degradation_transverse's factor (nonlocal and progressive models; docs/model.md, "
         "sec. 5.3)",
     )
+    secondary_onset: Literal["plane", "start"] = Field(
+        "plane",
+        json_schema_extra=_unit("-"),
+        description="plane: the secondary criterion checks the integration points once two consecutive "
+        "cutting-plane points have failed (the paper); start: from the first increment on (nonlocal model; "
+        "docs/model.md, sec. 5.4)",
+    )
+    event_ratio: float | None = Field(
+        None,
+        gt=0.0,
+        le=1.0,
+        json_schema_extra=_unit("-"),
+        description="nonlocal model: of the points one failure check finds failing, only those whose failure "
+        "index is at least this fraction of the largest fail before the workpiece is re-equilibrated "
+        "(event-by-event); None: all at once (the paper; docs/model.md, sec. 5.4)",
+    )
     criterion: Literal["max-stress", "hashin", "larc03"] = Field(
         "max-stress",
         json_schema_extra=_unit("-"),
@@ -772,6 +788,21 @@ def _check_failure(c: CuttingCase) -> None:
             f"{c.degradation_law!r} is not available with failure_model = 'seed', the paper's scheme, which "
             "degrades symmetrically",
             "use failure_model = 'nonlocal' or 'progressive', or degradation_law = 'symmetric'",
+        )
+    if c.failure_model != "nonlocal" and c.event_ratio is not None:
+        _bad(
+            "event_ratio",
+            f"{c.event_ratio:g} is available with failure_model = 'nonlocal' only (the paper's scheme fails every "
+            "point over its strength at once; the progressive model's damage grows gradually anyway)",
+            "use failure_model = 'nonlocal', or leave event_ratio unset",
+        )
+    if c.failure_model != "nonlocal" and c.secondary_onset != "plane":
+        _bad(
+            "secondary_onset",
+            f"{c.secondary_onset!r} is available with failure_model = 'nonlocal' only: the paper's scheme "
+            "(seed) keeps its criterion dormant until the cutting plane fails, and the progressive model checks "
+            "every point from the start anyway",
+            "use failure_model = 'nonlocal', or secondary_onset = 'plane'",
         )
     # a depth small enough to fail this but not _check_cloud_size is refused here for the default
     # model (check_resources, which blames the depth alone, comes later): the fix names the depth

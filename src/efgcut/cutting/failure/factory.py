@@ -68,4 +68,6 @@ def build_failure(
         _sampler(case, region, zone, D_intact),
         criterion,
         closure,
+        secondary_from_start=case.secondary_onset == "start",
+        event_ratio=case.event_ratio,
     )

@@ -37,6 +37,7 @@ from ...material import (
     Degradation,
     RotatedMaterial,
     Strengths,
+    max_stress_index,
     max_stress_modes,
     primary_index,
 )
@@ -152,6 +153,12 @@ class InstantFailure:
     stiffness_table: np.ndarray
     criterion: Criterion = DEFAULT_CRITERION
     closure: CrackClosure | None = None  # None: symmetric degradation (the paper)
+    # the secondary criterion checks every point from the first increment on, not only once the
+    # cutting plane has failed (the paper)
+    secondary_from_start: bool = False
+    # of the points one check finds newly failing, only those whose index is at least this
+    # fraction of the largest fail before the next re-equilibration (None: all of them, the paper)
+    event_ratio: float | None = None
 
     @property
     def name(self) -> str:
@@ -161,7 +168,7 @@ class InstantFailure:
         return InstantState(
             modes=np.zeros(self.region.n_points, np.int64),
             plane_failed=np.zeros(len(self.zone.plane_points), bool),
-            onset=False,
+            onset=self.secondary_from_start,
             closure=None if self.closure is None else ClosureState.initial(self.region.n_points),
         )
 
@@ -191,7 +198,7 @@ class InstantFailure:
             # secondary criterion (eq. 22) in material axes at every integration point (the local
             # sampler with the stiffness of the state being checked, separation included)
             sig = self.sampler.point_stress(u, self.stiffness_table[self._table_rows(modes, state.closure)])
-            modes |= self._secondary_modes(self.material.to_material_axes(sig))
+            modes |= self._events(modes, *self._secondary(self.material.to_material_axes(sig)))
         modes = state.chips.frozen(state.modes, modes)
         closure = None
         if self.closure is not None:
@@ -200,14 +207,28 @@ class InstantFailure:
             closure = self.closure.update(eps, state.closure, state.modes != 0, modes != 0, advance, removed)
         return replace(state, modes=modes, plane_failed=plane_failed, onset=onset, closure=closure)
 
-    def _secondary_modes(self, sigma_material: np.ndarray) -> np.ndarray:
-        """Mode flags the secondary criterion finds violated: the paper's eq. 22 exactly, or the
-        modes of another criterion whose index is at or above 1 (see `classified_modes`)."""
+    def _secondary(self, sigma_material: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Mode flags the secondary criterion finds violated, and each point's failure index (the
+        largest of its modes, 1 at initiation): the paper's eq. 22 exactly, or the modes of another
+        criterion whose index is at or above 1 (see `classified_modes`)."""
         if self.criterion.name == "max-stress":
-            return max_stress_modes(sigma_material, self.strengths)
-        return classified_modes(
-            self.criterion.indices(sigma_material, self.strengths) >= 1.0, sigma_material, self.strengths
-        )
+            return max_stress_modes(sigma_material, self.strengths), max_stress_index(sigma_material, self.strengths)
+        indices = self.criterion.indices(sigma_material, self.strengths)
+        return classified_modes(indices >= 1.0, sigma_material, self.strengths), indices.max(axis=1)
+
+    def _events(self, modes: np.ndarray, found: np.ndarray, index: np.ndarray) -> np.ndarray:
+        """The found modes that fail in this check: all (the paper), or with `event_ratio` those
+        of the points whose index is within that fraction of the most critical newly failing point,
+        so that the others see the stresses the first failures leave before they are checked again
+        (sequentially linear, event-by-event analysis: Rots, Belletti and Invernizzi, Engineering
+        Fracture Mechanics 2008)."""
+        if self.event_ratio is None:
+            return found
+        gaining = (found & ~modes) != 0
+        if not gaining.any():
+            return found
+        worst = float(index[gaining].max())
+        return np.where(gaining & (index < self.event_ratio * worst), 0, found)
 
     def changed(self, old: InstantState, new: InstantState) -> bool:
         return new.onset != old.onset or bool(np.any(new.modes != old.modes)) or bool(closure_changed(old, new).any())
@@ -251,9 +272,12 @@ def instant_failure(
     sampler: StressSampler,
     criterion: Criterion = DEFAULT_CRITERION,
     closure: CrackClosure | None = None,
+    secondary_from_start: bool = False,
+    event_ratio: float | None = None,
 ) -> InstantFailure:
     """The instant model; plane_strengths: (F_n, F_s) on the cutting plane, MPa; closure: the
-    crack closure of unilateral degradation (None: the paper's symmetric degradation)."""
+    crack closure of unilateral degradation (None: the paper's symmetric degradation);
+    secondary_from_start: the secondary criterion is active from the first increment."""
     # the stiffness of all 16 flag combinations (x 8 closure bits): a look-up costs less than
     # rotating per point
     modes = np.arange(2 * SEPARATION)
@@ -263,7 +287,21 @@ def instant_failure(
         m, c = np.repeat(modes, N_CLOSURE), np.tile(np.arange(N_CLOSURE), len(modes))
         table = material.stiffness(degradation.unilateral(m, c, closure.shear_share))
     F_n, F_s = plane_strengths
-    return InstantFailure(region, material, strengths, degradation, F_n, F_s, zone, sampler, table, criterion, closure)
+    return InstantFailure(
+        region,
+        material,
+        strengths,
+        degradation,
+        F_n,
+        F_s,
+        zone,
+        sampler,
+        table,
+        criterion,
+        closure,
+        secondary_from_start,
+        event_ratio,
+    )
 
 
 def classified_modes(failed: np.ndarray, sigma_material: np.ndarray, s: Strengths) -> np.ndarray:

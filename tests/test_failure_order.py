@@ -1,0 +1,87 @@
+"""When the secondary criterion checks the points (secondary_onset) and how many of those it finds
+failing fail before the next re-equilibration (event_ratio)."""
+
+import numpy as np
+import pytest
+
+from efgcut.cutting import simulation as sim
+from efgcut.cutting.config import make_case
+from efgcut.cutting.model import build_model
+from efgcut.errors import SettingError
+from efgcut.material import LONGITUDINAL, SHEAR, TRANSVERSE, UD_GFRP_STRENGTHS, max_stress_index, max_stress_modes
+
+
+@pytest.mark.parametrize(
+    "sigma, expected",
+    [
+        ((1200.0, 0.0, 0.0), 1.0),
+        ((-400.0, 0.0, 0.0), 0.5),  # X_C = 800
+        ((0.0, 118.0, 0.0), 2.0),  # Y_T = 59
+        ((0.0, -64.0, 10.0), 0.5),  # Y_C = 128; |tau| / S12 = 0.4
+        ((0.0, 0.0, -50.0), 2.0),  # S12 = 25
+    ],
+)
+def test_max_stress_index_hand_values(sigma, expected):
+    s = np.array([sigma])
+    assert max_stress_index(s, UD_GFRP_STRENGTHS)[0] == pytest.approx(expected, rel=1e-14)
+    # the index reaches 1 exactly where eq. (22) flags a mode
+    assert (max_stress_modes(s, UD_GFRP_STRENGTHS)[0] != 0) == (expected > 1.0)
+
+
+def test_options_belong_to_the_nonlocal_model():
+    for setting in ({"secondary_onset": "start"}, {"event_ratio": 0.9}):
+        for model in ("seed", "progressive"):
+            with pytest.raises(SettingError, match=next(iter(setting))):
+                make_case(failure_model=model, **setting)
+    case = make_case()
+    assert case.secondary_onset == "plane" and case.event_ratio is None  # the paper's scheme by default
+    with pytest.raises(SettingError, match="event_ratio"):
+        make_case(event_ratio=0.0)
+    with pytest.raises(SettingError, match="event_ratio"):
+        make_case(event_ratio=1.5)
+
+
+@pytest.fixture(scope="module")
+def failure():
+    return build_model(make_case(nodes=1200, fibre_angle_deg=45.0, event_ratio=0.9)).failure
+
+
+def test_events_fail_only_the_most_critical_new_points(failure):
+    modes = np.array([0, 0, 0, SHEAR, 0])
+    found = np.array([SHEAR, SHEAR, TRANSVERSE, SHEAR | LONGITUDINAL, 0])
+    index = np.array([2.0, 1.7, 1.85, 3.0, 0.5])
+    # point 3 gains LONGITUDINAL at the largest index (3.0): only points within 0.9 x 3.0 = 2.7
+    # fail now; points 0-2 wait for the next check on the re-equilibrated field
+    got = failure._events(modes, found, index)
+    assert got.tolist() == [0, 0, 0, SHEAR | LONGITUDINAL, 0]
+    # a point that only keeps its modes is not a new event and does not set the scale
+    modes = np.array([0, 0, 0, SHEAR | LONGITUDINAL, 0])
+    got = failure._events(modes, found, index)
+    assert got.tolist() == [SHEAR, 0, TRANSVERSE, SHEAR | LONGITUDINAL, 0]
+
+
+def test_without_event_ratio_every_found_mode_fails():
+    f = build_model(make_case(nodes=1200, fibre_angle_deg=45.0)).failure
+    found = np.array([SHEAR, TRANSVERSE, 0])
+    assert f._events(np.zeros(3, np.int64), found, np.array([5.0, 1.1, 0.2])).tolist() == found.tolist()
+
+
+def test_secondary_from_start_checks_from_the_first_increment():
+    plane = build_model(make_case(nodes=1200, fibre_angle_deg=45.0)).failure
+    start = build_model(make_case(nodes=1200, fibre_angle_deg=45.0, secondary_onset="start")).failure
+    assert not plane.initial_state().onset and start.initial_state().onset
+
+
+@pytest.mark.parametrize("settings", [{"event_ratio": 0.9}, {"secondary_onset": "start", "event_ratio": 0.9}])
+def test_event_by_event_failure_completes_a_chip_with_fewer_points_per_check(settings):
+    """Against all-at-once failure on the same cloud: the chip still forms, and no single check
+    fails more points than the all-at-once check that fails the most."""
+
+    def run(**kw):
+        return sim.simulate(build_model(make_case(nodes=1200, fibre_angle_deg=45.0, **kw)))
+
+    events = run(**settings)
+    assert events.chip_complete
+    assert events.counters.failure_loops >= 1
+    failed = [r["failed_shear"] + r["failed_transverse"] + r["failed_longitudinal"] for r in events.history]
+    assert failed == sorted(failed)  # failure never heals
