@@ -203,3 +203,39 @@ def test_the_machined_surface_passes_under_the_edge():
     a = tool.query(behind, 0.0)
     b = tool.query(behind, 0.0, below=np.array([True]))
     assert b.gap[0] == pytest.approx(a.gap[0]) and np.allclose(b.normal, a.normal)
+
+
+def _half_plane(nx, ny, width, height, E, nu=0.3):
+    """A block [-width/2, width/2] x [-height, 0] clamped at its bottom: deep enough against a
+    contact half-width of a few hundredths to stand for a half-plane."""
+    xs, ys = np.linspace(-width / 2, width / 2, nx), np.linspace(-height, 0.0, ny)
+    region = build_region(grid_nodes(xs, ys), structured_cells(xs, ys), 2.0)
+    D = isotropic(E, nu).stiffness()
+    bottom = Dirichlet("bottom", lambda p, nn: p[:, 1] < -height + 1e-9, 0.0, "xy")
+    Kd, _ = dirichlet_terms(region, [bottom], E, D=D)
+    return region, (assemble_stiffness(region, D) + Kd).tocsr()
+
+
+@pytest.mark.parametrize("depth", [5e-4, 1e-3, 2e-3])
+def test_rounded_edge_pressed_into_a_half_plane_matches_hertz(depth):
+    """The tool's rounded edge (radius R) pressed frictionless into an elastic half-plane in plane
+    stress: Hertz's line contact of a rigid cylinder, p(x) = p0 sqrt(1 - x^2 / b^2) with
+    b^2 = 4 P R / (pi E) (Johnson, Contact Mechanics, 1985, sec. 5.6). The half-width is read from
+    the contact forces' second moment, sum f x^2 / sum f = b^2 / 4 for that pressure, and held
+    against the b that Hertz gives for the total force P the model carries."""
+    E, R = 1000.0, 2.0
+    region, K = _half_plane(81, 41, 1.0, 0.5, E)
+    slaves = np.column_stack([np.linspace(-0.3, 0.3, 601), np.zeros(601)])  # 1 um apart
+    placed = RigidTool.on_plane(0.0, 30.0, R, (0.0, 0.0))  # the arc bottoms out at y = 0 ...
+    bottom = placed.apex(0.0) - [0.0, R]
+    tool = RigidTool(0.0, 30.0, R, (placed.tip[0] - bottom[0], placed.tip[1] - depth))  # ... now at (0, -depth)
+    # 1e4 E per unit length of surface: the penetration is 1e-4 of the indentation
+    law = ContactLaw(alpha_n=1e4 * E * 1e-3, alpha_t=1e4 * E * 1e-3, mu=0.0)
+    u, resp, res = _press(region, K, slaves, law, tool, 0.0, iters=40)
+    assert res[-1] < 1e-11 * max(1.0, np.abs(resp.force).sum()), "the contact did not converge"
+    f = -resp.force[:, 1]
+    assert np.all(f >= 0) and np.abs(resp.force[:, 0].sum()) < 1e-9 * f.sum()  # symmetric, pushing down
+    P, x = f.sum(), slaves[:, 0]
+    b = 2.0 * np.sqrt((f * x**2).sum() / P)
+    assert b == pytest.approx(np.sqrt(4.0 * P * R / (np.pi * E)), rel=0.01)
+    assert (resp.status != OPEN).sum() >= 30  # the contact is resolved by many points
