@@ -85,3 +85,27 @@ def test_event_by_event_failure_completes_a_chip_with_fewer_points_per_check(set
     assert events.counters.failure_loops >= 1
     failed = [r["failed_shear"] + r["failed_transverse"] + r["failed_longitudinal"] for r in events.history]
     assert failed == sorted(failed)  # failure never heals
+
+
+def test_removed_points_do_not_set_the_scale_of_the_events(failure):
+    """A point that left with a chip is still evaluated (its strain follows the field), but it
+    can no longer fail: it must not be the most critical point that holds every other back."""
+    from dataclasses import replace
+
+    from efgcut.cutting.failure import ChipMasks
+
+    state = failure.initial_state()
+    state = replace(state, onset=True)
+    n = len(state.modes)
+    u = np.zeros(failure.region.n_dof)
+    u[0::2] = 0.05 * failure.region.nodes[:, 1]  # a shear strain of 5 %: every point fails
+    everything = failure.evaluate(u, 0.0, state)
+    assert (everything.modes != 0).sum() > 0.5 * n
+    # remove the points whose index is largest: the others must still fail
+    sig = failure.sampler.point_stress(u, failure.point_stiffness(state))
+    index = failure._secondary(failure.material.to_material_axes(sig))[1]
+    removed = index >= np.quantile(index, 0.95)
+    masked = replace(state, chips=ChipMasks(removed, np.zeros(n, bool)))
+    after = failure.evaluate(u, 0.0, masked)
+    assert (after.modes[removed] == 0).all()
+    assert (after.modes[~removed] != 0).any()

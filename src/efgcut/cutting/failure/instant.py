@@ -198,7 +198,11 @@ class InstantFailure:
             # secondary criterion (eq. 22) in material axes at every integration point (the local
             # sampler with the stiffness of the state being checked, separation included)
             sig = self.sampler.point_stress(u, self.stiffness_table[self._table_rows(modes, state.closure)])
-            modes |= self._events(modes, *self._secondary(self.material.to_material_axes(sig)))
+            found, index = self._secondary(self.material.to_material_axes(sig))
+            if state.chips.removed is not None:
+                # what has left with a chip no longer fails, nor sets the scale of the events
+                found = np.where(state.chips.removed, 0, found)
+            modes |= self._events(modes, found, index)
         modes = state.chips.frozen(state.modes, modes)
         closure = None
         if self.closure is not None:
