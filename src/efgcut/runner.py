@@ -24,7 +24,7 @@ from datetime import datetime
 from pathlib import Path
 from typing import NamedTuple
 
-from .cutting.config import LIMIT_SETTINGS, CuttingCase
+from .cutting.config import IDENTITY_EXCLUDED, CuttingCase
 from .cutting.model import build_model
 from .cutting.simulation import SimulationResult, simulate
 from .errors import FolderError, SolverError
@@ -38,7 +38,7 @@ def default_run_folder(case: CuttingCase, root: Path = Path("runs")) -> Path:
     name. The folder is created by `run_case(..., unique=True)`, which adds -2, -3, ... if a run
     of the same settings took the name in the same second."""
     stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
-    digest = hashlib.sha1(case.model_dump_json(exclude=set(LIMIT_SETTINGS)).encode()).hexdigest()[:6]
+    digest = hashlib.sha1(case.model_dump_json(exclude=set(IDENTITY_EXCLUDED)).encode()).hexdigest()[:6]
     return root / f"{stamp}-rake{case.rake_deg:g}-theta{case.fibre_angle_deg:g}-depth{case.depth_mm:g}-{digest}"
 
 

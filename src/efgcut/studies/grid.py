@@ -9,7 +9,7 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..cutting.config import LIMIT_SETTINGS, canonical_key, make_case, parse_values
+from ..cutting.config import IDENTITY_EXCLUDED, canonical_key, make_case, parse_values
 from ..cutting.config.grid import finest_spacing
 from ..cutting.config.text import is_table_setting, unique_values
 from ..cutting.resources import check_resources
@@ -99,10 +99,11 @@ class Sweep:
 
 def case_id(settings: dict) -> str:
     """A stable folder name: readable swept values plus a hash of every setting that changes the
-    result. The resource limits bound a run but do not change its result; `nodes` is a target,
-    so it enters as the cloud it builds (two targets that build the same cloud are one case)."""
+    result. The resource limits bound a run but do not change its result; a material file enters
+    by the constants it gives, not by its path; `nodes` is a target, so it enters as the cloud it
+    builds (two targets that build the same cloud are one case)."""
     c = make_case(**settings)
-    identity = c.model_dump(mode="json", exclude={*LIMIT_SETTINGS, "nodes"})
+    identity = c.model_dump(mode="json", exclude={*IDENTITY_EXCLUDED, "nodes"})
     identity["cloud_finest_cell_mm"] = f"{finest_spacing(c):.12g}"
     digest = hashlib.sha1(json.dumps(identity, sort_keys=True).encode()).hexdigest()[:10]
     return f"rake{c.rake_deg:g}-theta{c.fibre_angle_deg:g}-{digest}"

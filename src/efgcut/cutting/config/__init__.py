@@ -10,7 +10,16 @@ part that reads the host) needs the workpiece's grid, so it lives above the geom
 
 from ...material.library import UD_GFRP_DATA as _PAPER
 from .case import Angle, CuttingCase, DerivedSettings, Fraction, Strength
-from .metadata import LIMIT_SETTINGS, OPTION_NAMES, allowed_range, choices, derived_table, make_case, unit
+from .metadata import (
+    IDENTITY_EXCLUDED,
+    LIMIT_SETTINGS,
+    OPTION_NAMES,
+    allowed_range,
+    choices,
+    derived_table,
+    make_case,
+    unit,
+)
 from .text import ALIASES, canonical_key, parse_setting, parse_values
 from .toml_file import load_config, read_text
 
@@ -28,6 +37,7 @@ __all__ = [
     "CuttingCase",
     "DerivedSettings",
     "Fraction",
+    "IDENTITY_EXCLUDED",
     "LIMIT_SETTINGS",
     "OPTION_NAMES",
     "Strength",

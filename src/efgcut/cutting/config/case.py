@@ -20,6 +20,7 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator, model_valida
 from ...errors import ResourceError, SettingError
 from ...material.library import MATERIALS
 from .grid import finest_spacing
+from .materials import DEFAULT_MATERIAL, resolve_material
 
 _PAPER = MATERIALS["ud-gfrp"]
 
@@ -114,7 +115,25 @@ class CuttingCase(BaseModel):
         json_schema_extra=_unit("-"),
         description="bottom clamped; optionally the lateral edges below the cutting plane restrained in x",
     )
-    # material (the paper's UD-GFRP: efgcut.material.library)
+    # material (the paper's UD-GFRP: efgcut.material.library; docs/materials.md)
+    material: str = Field(
+        DEFAULT_MATERIAL,
+        min_length=1,
+        max_length=200,
+        json_schema_extra=_unit("-"),
+        description=f"named material ({', '.join(MATERIALS)}; `efgcut materials`), or the name of the user's "
+        "material from material_file or a [material] table; fills E1 ... S12, the fracture energies and the "
+        "cutting-plane strength table where they are not given (derived from the strengths if the material has no "
+        "measured table)",
+    )
+    material_file: str | None = Field(
+        None,
+        min_length=1,
+        json_schema_extra=_unit("-"),
+        description="TOML file of the user's material (name, source, E1, E2, nu12, G12, XT, XC, YT, YC, S12; "
+        "optionally G_ft ... G_s and the strength table), relative to the case file that names it; its content, "
+        "not its path, enters the case's identity",
+    )
     E1: float = Field(
         _PAPER.E1,
         gt=0.0,
@@ -468,9 +487,16 @@ class CuttingCase(BaseModel):
             return tuple(v + 0.0 if isinstance(v, float) else v for v in value)
         return value
 
+    @model_validator(mode="before")
+    @classmethod
+    def _material_constants(cls, data):
+        """The material's constants where not given (`config.materials`), before validation."""
+        return resolve_material(data, cls.model_fields) if isinstance(data, dict) else data
+
     @model_validator(mode="after")
     def _check(self) -> CuttingCase:
         for check in (
+            _check_material,
             _check_tool,
             _check_strength_table,
             _check_fine_zone,
@@ -613,6 +639,18 @@ def _bad(setting: str, problem: str, fix: str) -> None:
     raise SettingError(setting, problem, fix, option=OPTION_NAMES.get(setting))
 
 
+def _check_material(c: CuttingCase) -> None:
+    # plane stress: the stiffness is positive definite iff 1 - nu12 nu21 > 0 (E2 > E1 is allowed)
+    stability = 1.0 - c.nu12 * c.nu12 * c.E2 / c.E1
+    if not stability > 0.0:
+        _bad(
+            "nu12",
+            f"nu12 = {c.nu12:g} with E1 = {c.E1:g} MPa and E2 = {c.E2:g} MPa (material {c.material!r}) gives "
+            f"1 - nu12 nu21 = {stability:.3g}, so the stiffness is not positive definite",
+            f"use |nu12| < {(c.E1 / c.E2) ** 0.5:.3g} (sqrt(E1 / E2)), or check E1 and E2",
+        )
+
+
 def _check_tool(c: CuttingCase) -> None:
     if not c.depth_mm < c.height_mm:
         _bad(
@@ -649,7 +687,7 @@ def _check_strength_table(c: CuttingCase) -> None:
         _bad("strength_theta_deg", "angles must be increasing", "sort the strength table by angle")
     lo, hi = min(c.strength_theta_deg), max(c.strength_theta_deg)
     if not lo <= c.fibre_angle_deg <= hi:
-        default = tuple(c.strength_theta_deg) == _PAPER.strength_theta_deg
+        default = (lo, hi) == (0.0, 90.0)
         _bad(
             "fibre_angle_deg",
             f"fibre angle {c.fibre_angle_deg:g} deg is outside the strength table's {lo:g} .. {hi:g} deg",

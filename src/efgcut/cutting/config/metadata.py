@@ -10,10 +10,22 @@ from pydantic import ValidationError
 from ...errors import EfgcutError, SettingError
 from .case import OPTION_NAMES, CuttingCase, DerivedSettings
 
-__all__ = ["LIMIT_SETTINGS", "OPTION_NAMES", "allowed_range", "choices", "derived_table", "make_case", "unit"]
+__all__ = [
+    "IDENTITY_EXCLUDED",
+    "LIMIT_SETTINGS",
+    "OPTION_NAMES",
+    "allowed_range",
+    "choices",
+    "derived_table",
+    "make_case",
+    "unit",
+]
 
 #: Settings that bound the estimate but do not change the result: left out of a case's identity.
 LIMIT_SETTINGS = ("max_memory_mb", "max_hours")
+#: Settings left out of a case's identity (sweep case ids, run folder names): the limits, and the
+#: path of a material file, whose content enters through the constants it fills in.
+IDENTITY_EXCLUDED = (*LIMIT_SETTINGS, "material_file")
 
 
 def unit(name: str) -> str:

@@ -22,7 +22,8 @@ def read_text(path: Path, what: str) -> str:
 
 
 def load_config(path: Path, extra_tables: tuple[str, ...] = ()) -> dict:
-    """Read settings from a TOML file (flat keys as in CuttingCase, or under a [case] table).
+    """Read settings from a TOML file (flat keys as in CuttingCase, or under a [case] table; a
+    [material] table is the user's material, a relative material_file is relative to this file).
 
     Tables named in extra_tables (e.g. 'sweep') are not settings: they are returned under their
     own key, unchecked, for the caller to interpret.
@@ -36,6 +37,9 @@ def load_config(path: Path, extra_tables: tuple[str, ...] = ()) -> dict:
     extras = {name: data.pop(name) for name in extra_tables if name in data}
     if "case" in data and isinstance(data["case"], dict):
         data = {**{k: v for k, v in data.items() if k != "case"}, **data["case"]}
+    if isinstance(data.get("material_file"), str) and not Path(data["material_file"]).is_absolute():
+        # a material file named in a case file is found next to it, wherever efgcut runs
+        data["material_file"] = str(path.parent / data["material_file"])
     unknown = sorted(set(data) - set(CuttingCase.model_fields))
     if unknown:
         raise EfgcutError(
