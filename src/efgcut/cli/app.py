@@ -11,7 +11,7 @@ import typer
 from ..errors import EfgcutError, Interrupted
 from .output import error, kept_on_interrupt, reset_interrupt_note
 from .run import run
-from .settings import settings, version
+from .settings import materials, settings, version
 from .sweep import report, sweep
 from .verify import bench, verify
 
@@ -22,7 +22,7 @@ app = typer.Typer(
     help="efgcut: Element-Free Galerkin simulation of orthogonal cutting of fibre composites.",
 )
 # in this order in `efgcut --help`
-for command in (verify, bench, run, sweep, report, settings, version):
+for command in (verify, bench, run, sweep, report, settings, materials, version):
     app.command()(command)
 
 

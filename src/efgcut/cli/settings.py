@@ -1,4 +1,5 @@
-"""`efgcut settings` (the reference of every setting) and `efgcut version`."""
+"""`efgcut settings` (the reference of every setting), `efgcut materials` (the named materials
+with their constants and sources) and `efgcut version`."""
 
 from __future__ import annotations
 
@@ -55,6 +56,34 @@ def settings(
     for row in derived_rows(case):
         d.add_row(*(escape(str(x).replace("`", "")) for x in row))
     console.print(d)
+
+
+def materials(
+    markdown: bool = typer.Option(False, "--markdown", help="Print the reference as Markdown (docs/materials.md)."),
+    write: Path | None = typer.Option(None, "--write", help="Write the Markdown reference to this file."),
+) -> None:
+    """The named materials (`--set material=NAME`): lamina constants (MPa), whether the
+    cutting-plane strengths are measured or derived, and the sources (docs/materials.md has each
+    value's source and the fracture energies)."""
+    from ..material.library import REQUIRED
+    from ..materials_doc import listing
+    from ..materials_doc import markdown as render
+
+    if write is not None:
+        writable_file(write, "--write")
+        from ..io.atomic import write_text_atomic
+
+        write_text_atomic(write, render())
+        say(f"wrote {write}")
+        return
+    if markdown:
+        sys.stdout.write(render())
+        return
+    for key, name, *values, table, source in listing():
+        constants = "  ".join(f"{k} {v}" for k, v in zip(REQUIRED, values))
+        say(f"{key} ({name}): {constants} (MPa); cutting-plane strengths {table}")
+        say(f"    source: {source}")
+    say("Use one with --set material=NAME; docs/materials.md has the source of each value.")
 
 
 def version() -> None:

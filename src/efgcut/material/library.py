@@ -125,6 +125,11 @@ UD_GFRP_DATA = MaterialData(
             f"{PAPER}, Table 3 (after Bhatnagar, Ramakrishnan, Naik and Komanduri, Int. J. Mach. Tools Manuf. 1995)",
         ),
         **_each(PLANE_TABLE, _PAPER_TABLES),
+        **_each(
+            FRACTURE,
+            "not in the source: the progressive model's defaults (Lapczyk and Hurtado's carbon/epoxy "
+            "set; docs/model.md, sec. 5.1)",
+        ),
     },
 )
 
@@ -167,7 +172,10 @@ IM7_8552_DATA = MaterialData(
 _SODEN_1998 = (
     "Soden, Hinton and Kaddour, Compos. Sci. Technol. 58 (1998) 1011-1022 (World-Wide Failure Exercise lamina data)"
 )
-_DEFAULT_G = "not in the source: the progressive model's defaults (Lapczyk and Hurtado's carbon/epoxy set)"
+_DEFAULT_G = (
+    "not in the source: the progressive model's defaults (Lapczyk and Hurtado's carbon/epoxy set; docs/model.md, "
+    "sec. 5.1)"
+)
 AS4_3501_6_DATA = MaterialData(
     name="AS4/3501-6",
     source=_SODEN_1998,
