@@ -157,14 +157,21 @@ def run_case(
     vtk: bool = True,
     figures: bool = True,
     unique: bool = False,
+    animate: bool = False,
 ) -> RunOutput:
     """Build, simulate and write one case into folder (with unique: a new folder of that name or
-    the next free -2, -3, ...), owned while it writes (`owned_run_folder`); summary.json last."""
+    the next free -2, -3, ...), owned while it writes (`owned_run_folder`); summary.json last.
+    animate: record every converged state for the film and write it (`efgcut.io.film`)."""
     t0 = time.perf_counter()
     folder = Path(folder)
     if not (unique and folder.exists()):  # a taken unique name goes to the next free one
         check_run_folder(folder)
     model = build_model(case)  # a set-up error leaves no folder behind
+    frames = None
+    if animate:
+        from .io.film import FrameRecorder
+
+        frames = FrameRecorder(model)
     with owned_run_folder(folder, unique=unique) as owned:
         with open(owned.record("run.log"), "w", encoding="utf-8") as log:
 
@@ -175,7 +182,7 @@ def run_case(
             for line in log_header(model):
                 emit(line)
             try:
-                result = _simulate(model, emit, show_progress)
+                result = _simulate(model, emit, show_progress, frames.add if frames else None)
             except SolverError as err:
                 emit(f"# failed: {err}")
                 raise _with_settings(err, case) from None
@@ -184,7 +191,9 @@ def run_case(
                 raise
             for line in log_footer(result):
                 emit(line)
-        data = write_run(result, owned.folder, time.perf_counter() - t0, vtk=vtk, figures=figures, record=owned.record)
+        data = write_run(
+            result, owned.folder, time.perf_counter() - t0, vtk=vtk, figures=figures, record=owned.record, frames=frames
+        )
     return RunOutput(result, data, owned.folder)
 
 
@@ -196,10 +205,11 @@ def simulate_case(model, progress=None, log=None) -> SimulationResult:
         raise _with_settings(err, model.case) from None
 
 
-def _simulate(model, emit, show_progress: bool) -> SimulationResult:
+def _simulate(model, emit, show_progress: bool, observe=None) -> SimulationResult:
+    """simulate(model) with a progress bar, observe(state, row) told of every converged state."""
     case = model.case
     if not show_progress:
-        return simulate(model, log=emit)
+        return simulate(model, progress=observe, log=emit)
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
     columns = [
@@ -215,11 +225,13 @@ def _simulate(model, emit, show_progress: bool) -> SimulationResult:
     total = case.cut_limit_mm if case.multi_chip else case.max_advance_mm
     with Progress(*columns, transient=False) as bar:
         task = bar.add_task("cut", total=total, fc=0.0, ft=0.0)
-        result = simulate(
-            model,
-            progress=lambda s, row: bar.update(task, completed=s.advance, fc=s.forces[0], ft=s.forces[1]),
-            log=emit,
-        )
+
+        def progress(s, row):
+            bar.update(task, completed=s.advance, fc=s.forces[0], ft=s.forces[1])
+            if observe:
+                observe(s, row)
+
+        result = simulate(model, progress=progress, log=emit)
         if case.multi_chip:
             bar.update(task, total=result.final.advance, completed=result.final.advance)
         else:
@@ -245,3 +257,33 @@ def _with_settings(err: SolverError, case: CuttingCase) -> SolverError:
         causes.append(f"setting 'd_max' (--dmax) = {case.d_max:g}, too small for the cloud (use 1.5 to 2)")
     causes.append(f"linear_solver = '{case.linear_solver}' (try 'superlu')")
     return SolverError(f"{text.rstrip('.')}. With these settings the likely causes are " + ", or ".join(causes))
+
+
+def animate_run(folder: Path, fps: float = 8.0, every_um: float | None = None) -> tuple[list[Path], int]:
+    """Draw the film of a finished run again from its frames.npz (`efgcut animate RUN_DIR`):
+    (the files written, recorded as the run's own, and the number of frames)."""
+    from .io.film import FRAMES_FILE, Frames, write_film, writers
+
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise FolderError(f"{folder}: is not a folder. Fix: give the folder of a run (`efgcut run` prints it)")
+    if not (folder / "summary.json").is_file():
+        raise FolderError(
+            f"{folder}: is not a finished run (it has no summary.json). Fix: give the folder of a finished "
+            "`efgcut run`, or run the case with `efgcut run --animate`"
+        )
+    if not (folder / FRAMES_FILE).is_file():
+        raise FolderError(
+            f"{folder}: the run kept no frames ({FRAMES_FILE}), which a run records only when asked. "
+            "Fix: run the case again with `efgcut run --animate`"
+        )
+    frames = Frames.load(folder / FRAMES_FILE)
+
+    def busy(holder: str) -> FolderError:
+        return FolderError(f"{folder}: is in use by another efgcut process ({holder}). Fix: wait for it to finish")
+
+    with exclusive_lock(folder, busy):
+        owned = OwnedFolder(folder)
+        paths = {name: owned.record(name) for name in writers()}
+        n = write_film(frames, paths, fps=fps, every_um=every_um)
+    return list(paths.values()), n

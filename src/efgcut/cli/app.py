@@ -10,7 +10,7 @@ import typer
 
 from ..errors import EfgcutError, Interrupted
 from .output import error, kept_on_interrupt, reset_interrupt_note
-from .run import run
+from .run import animate, run
 from .settings import materials, settings, version
 from .sweep import report, sweep
 from .verify import bench, verify
@@ -22,7 +22,7 @@ app = typer.Typer(
     help="efgcut: Element-Free Galerkin simulation of orthogonal cutting of fibre composites.",
 )
 # in this order in `efgcut --help`
-for command in (verify, bench, run, sweep, report, settings, materials, version):
+for command in (verify, bench, run, animate, sweep, report, settings, materials, version):
     app.command()(command)
 
 

@@ -29,6 +29,9 @@ def run(
     out: str | None = typer.Option(None, "--out", help="Output folder (default a new folder under ./runs)."),
     vtk: bool = typer.Option(True, "--vtk/--no-vtk", help="Write the ParaView collection."),
     quiet: bool = typer.Option(False, "--quiet", help="No progress bar."),
+    animate: bool = typer.Option(
+        False, "--animate", help="Also write a film of the cut (film.gif; film.mp4 where ffmpeg is installed)."
+    ),
 ) -> None:
     """Simulate orthogonal cutting until the first chip is complete (or --chips / --cut-length
     consecutive chips); print Fc and Ft."""
@@ -40,9 +43,33 @@ def run(
     given = folder is not None
     folder = folder or default_run_folder(case)
     check_own_run_folder(folder)
-    result, data, folder = run_case(case, folder, show_progress=not quiet, vtk=vtk, unique=not given)
+    result, data, folder = run_case(case, folder, show_progress=not quiet, vtk=vtk, unique=not given, animate=animate)
     _print_result(case, result, data)
+    if animate:
+        from ..io.film import writers
+
+        say(f"film: {', '.join(str(folder / name) for name in writers())}")
     say(f"results in {folder}")
+
+
+def animate(
+    run_dir: Path = typer.Argument(..., help="The folder of a run made with `efgcut run --animate`."),
+    fps: float = typer.Option(8.0, "--fps", min=0.1, max=100.0, help="Frames per second of the film."),
+    every_um: float | None = typer.Option(
+        None,
+        "--every-um",
+        min=0.001,
+        help="One frame per this much tool advance (µm; the last state at or before each); "
+        "default one frame per converged increment.",
+    ),
+) -> None:
+    """Write the film of a finished run again from the frames it kept (frames.npz): the failure
+    modes near the tool, the tool and each chip's removal, one frame per converged increment
+    (or --every-um), as film.gif (and film.mp4 where ffmpeg is installed) in the run's folder."""
+    from ..runner import animate_run
+
+    paths, n = animate_run(run_dir, fps=fps, every_um=every_um)
+    say(f"wrote {', '.join(str(p) for p in paths)} ({n} frames at {fps:g} per second)")
 
 
 def run_settings(config: Path | None, set_: list[str], case_options: dict) -> dict:

@@ -432,8 +432,10 @@ class Stepper:
             # the failure that completed the chip already completes the next: the removal takes
             # it at the next increment
             self.emit(f"# a further chip path is complete right after chip {n}")
-        self._row(cut.increment, n)
+        row = self._row(cut.increment, n)
         self.snapshots.append(self.state)
+        if self.progress:  # the workpiece without the chip is a converged state too
+            self.progress(self.state, row)
         self.chips.restart(self.state)
         self.cutback.restart()
         return True

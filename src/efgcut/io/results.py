@@ -1,4 +1,5 @@
-"""The files of one run: summary.json, history.csv, results.pvd (+ vtk/), forces.png, damage.png.
+"""The files of one run: summary.json, history.csv, results.pvd (+ vtk/), forces.png, damage.png,
+and with a film frames.npz, film.gif (and film.mp4).
 
 summary.json is written last and atomically: its presence means the run finished and every other
 file is complete. What it holds is the schema of `efgcut.cutting.results`. run.log is written by
@@ -14,6 +15,15 @@ from ..cutting.results import summary
 from .atomic import write_csv_atomic, write_json_atomic
 from .plots import damage_figure, forces_figure
 from .vtk import VtkWriter
+
+
+def write_frames_and_film(frames, result, path) -> None:
+    """frames.npz and the film drawn from it (`efgcut.io.film`), each name recorded first."""
+    from .film import FRAMES_FILE, Frames, write_film, writers
+
+    frames.finish(result.final, len(result.chips) or int(result.chip_complete))
+    frames.save(path(FRAMES_FILE))
+    write_film(Frames.load(path(FRAMES_FILE)), {name: path(name) for name in writers()})
 
 
 def log_header(model) -> list[str]:
@@ -37,10 +47,13 @@ def log_footer(result) -> list[str]:
     return lines
 
 
-def write_run(result, folder: Path, wall_time_s: float, vtk: bool = True, figures: bool = True, record=None) -> dict:
+def write_run(
+    result, folder: Path, wall_time_s: float, vtk: bool = True, figures: bool = True, record=None, frames=None
+) -> dict:
     """Write a run's result files into folder (which exists), summary.json last. record(name),
     if given, is told each file or folder's name before it is created and returns its path (the
-    folder's owner keeps the list: `efgcut.io.folder.OwnedFolder.record`)."""
+    folder's owner keeps the list: `efgcut.io.folder.OwnedFolder.record`). frames: the run's
+    `FrameRecorder`, whose record (frames.npz) and film (film.gif, film.mp4) are written too."""
     folder = Path(folder)
     path = record or (lambda name: folder / name)
     t = time.perf_counter()
@@ -53,6 +66,8 @@ def write_run(result, folder: Path, wall_time_s: float, vtk: bool = True, figure
     if figures:
         forces_figure(result, path("forces.png"))
         damage_figure(result, path("damage.png"))
+    if frames is not None:
+        write_frames_and_film(frames, result, path)
     output_s = time.perf_counter() - t
     data = summary(result, wall_time_s + output_s)
     data["phase_times_s"]["output"] = output_s
