@@ -22,6 +22,8 @@ NOT_SETTINGS = {"case_id", "status", "error", *CSV_COLUMNS}
 
 
 TEXT_SETTINGS = {
+    "material",
+    "material_file",
     "weight",
     "support",
     "integration",
