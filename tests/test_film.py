@@ -10,6 +10,7 @@ from conftest import cli
 from PIL import Image
 
 from efgcut.io.film import FRAMES_FILE, GIF_FILE, Frames
+from efgcut.io.folder import foreign_names
 
 TINY = ["--nodes", "300", "--set", "max_advance_mm=0.01", "--quiet", "--no-vtk"]
 
@@ -59,6 +60,7 @@ def test_efgcut_animate_draws_the_film_again_at_a_chosen_step(animated_run, caps
     chosen = frames.pick(2.0)
     assert 2 <= len(chosen) < len(frames.advance) and chosen[0] == 0 and chosen[-1] == len(frames.advance) - 1
     assert _gif_frames(folder / GIF_FILE) == len(chosen) and f"{len(chosen)} frames" in out
+    assert not foreign_names(folder) and not list(folder.glob(".*.tmp"))  # the film is the run's own
 
 
 def test_animate_refuses_a_folder_that_is_not_a_run_and_a_run_without_frames(tmp_path, capsys):

@@ -14,6 +14,7 @@ which keeps a film of a few dozen frames to a few seconds.
 from __future__ import annotations
 
 import io
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -167,19 +168,36 @@ def write_film(frames: Frames, paths: dict[str, Path], fps: float = 8.0, every_u
     film = _Film(frames)
     try:
         for name, path in paths.items():
-            writer = animation.PillowWriter(fps=fps) if name == GIF_FILE else animation.FFMpegWriter(fps=fps)
-            tmp = path.with_name(f".{path.name}.tmp{path.suffix}")
+            path = Path(path)
+            # the temporary of a killed write is one a run folder knows as such (`.NAME.*.tmp`)
+            tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+            if name == GIF_FILE:
+                writer = _AtomicGif(fps=fps)
+            else:
+                writer = animation.FFMpegWriter(fps=fps, extra_args=["-f", "mp4"])
             try:
-                with writer.saving(film.fig, str(tmp), dpi=100):
+                with writer.saving(film.fig, str(tmp if name != GIF_FILE else path), dpi=100):
                     for i in chosen:
                         film.draw(i)
                         writer.grab_frame()
-                write_bytes_atomic(path, tmp.read_bytes())
+                if name != GIF_FILE:
+                    os.replace(tmp, path)
             finally:
                 tmp.unlink(missing_ok=True)
     finally:
         plt.close(film.fig)
     return len(chosen)
+
+
+class _AtomicGif(animation.PillowWriter):
+    """matplotlib's GIF writer, its file written atomically (`write_bytes_atomic`)."""
+
+    def finish(self):
+        buf = io.BytesIO()
+        self._frames[0].save(
+            buf, format="GIF", save_all=True, append_images=self._frames[1:], duration=int(1000 / self.fps), loop=0
+        )
+        write_bytes_atomic(Path(self.outfile), buf.getvalue())
 
 
 class _Film:
