@@ -134,7 +134,8 @@ def simulate(
     case: a `CuttingCase`, a dict of its settings, an already built `CuttingModel` (reused as is,
     e.g. to rerun without rebuilding), or nothing for the defaults. Keyword settings override the
     case's: `efgcut.simulate(fibre_angle_deg=60, nodes=2000)`; they cannot be combined with a model.
-    progress(state, history_row) is called after each converged increment; log(line) receives the
+    progress(state, history_row) is called with each history row (each converged increment, and
+    the workpiece after each chip's removal); log(line) receives the
     per-increment table that `efgcut run` writes to run.log.
     Invalid settings raise `efgcut.errors.SettingError`, a run that cannot converge
     `efgcut.cutting.simulation.ConvergenceError` (both `EfgcutError`).
