@@ -144,6 +144,9 @@ def test_an_unknown_material_or_missing_file_gets_a_message():
     assert "im7-8552" in str(err.value)
     with pytest.raises(EfgcutError, match="material file .* cannot be read"):
         make_case(material_file="/nonexistent/mine.toml")
+    for bad in ("", 5):
+        with pytest.raises(SettingError, match="setting 'material_file'"):
+            make_case(material_file=bad)
 
 
 def test_the_case_identity_holds_the_material_content_not_the_file_path(tmp_path):

@@ -37,8 +37,9 @@ def resolve_material(data: dict, fields: dict) -> dict:
     CuttingCase.model_fields (the ranges a table's values are checked against)."""
     data = dict(data)
     table, path = data.get("material"), data.get("material_file")
+    path = path if isinstance(path, str) and path.strip() else None  # anything else: the field's own check
     if isinstance(table, dict):
-        if path is not None:
+        if data.get("material_file") is not None:
             _bad(
                 "material",
                 "a [material] table and material_file are both given",
