@@ -80,7 +80,21 @@ class FolderError(EfgcutError):
     """An output folder cannot be used (a file, unwritable, holds something else, in use)."""
 
 
+class OutputError(FolderError):
+    """A run's results could not be written (a full disk, a lost mount, a revoked permission): a
+    property of where it writes, not of its case, so a sweep stops (resumably) instead of recording
+    the case as failed. path is the file or folder that could not be written."""
+
+    def __init__(self, message: str, path: str | None = None, errno: int | None = None):
+        self.path, self.errno = path, errno
+        super().__init__(message)
+
+
 class Interrupted(BaseException):
-    """Ctrl-C (SIGINT) in the CLI. Not a KeyboardInterrupt, which click would swallow into a bare
-    exit without saying what was kept; a BaseException, so that no `except Exception` records it as
-    a failed case."""
+    """Ctrl-C (SIGINT), SIGTERM or SIGHUP in the CLI. Not a KeyboardInterrupt, which click would
+    swallow into a bare exit without saying what was kept; a BaseException, so that no `except
+    Exception` records it as a failed case. signum is the signal that stopped the command."""
+
+    def __init__(self, signum: int = 2):
+        self.signum = signum
+        super().__init__(signum)

@@ -18,8 +18,8 @@ import hashlib
 import os
 import shutil
 import time
-from collections.abc import Iterator
-from contextlib import contextmanager
+from collections.abc import Callable, Iterator
+from contextlib import ExitStack, contextmanager
 from datetime import datetime
 from pathlib import Path
 from typing import NamedTuple
@@ -27,7 +27,8 @@ from typing import NamedTuple
 from .cutting.config import LIMIT_SETTINGS, CuttingCase
 from .cutting.model import build_model
 from .cutting.simulation import SimulationResult, simulate
-from .errors import FolderError, SolverError
+from .errors import FolderError, OutputError, SolverError
+from .io.atomic import naming
 from .io.folder import OwnedFolder, exclusive_lock, foreign_names
 from .io.results import log_footer, log_header, write_run
 
@@ -136,12 +137,35 @@ def owned_run_folder(folder: Path, option: str = "--out", unique: bool = False) 
         owned.remove_recorded()
         try:
             yield owned
+        except OSError as err:
+            # results that cannot be written whole (a full disk) are no results: removed, and said where
+            _remove_unfinished(owned, created)
+            raise _output_error(err, folder) from None
         except BaseException as err:
             if not isinstance(err, Exception):
-                owned.remove_recorded()
-                if created and not foreign_names(folder):
-                    shutil.rmtree(folder, ignore_errors=True)
+                _remove_unfinished(owned, created)
             raise
+
+
+def _remove_unfinished(owned: OwnedFolder, created: bool) -> None:
+    """What an unfinished run recorded, and its folder if it created it and nothing else is there."""
+    try:
+        owned.remove_recorded()
+        if created and not foreign_names(owned.folder):
+            shutil.rmtree(owned.folder, ignore_errors=True)
+    except OSError:  # pragma: no cover - the disk that failed the run may fail this too
+        pass
+
+
+def _output_error(err: OSError, folder: Path) -> OutputError:
+    path = err.filename or folder
+    return OutputError(
+        f"cannot write {path}: {err.strerror or err}; the run's unfinished files in {folder} were removed. "
+        "Fix: free space on that disk (or name a folder on another one with --out), check its permissions, "
+        "and run again",
+        path=str(path),
+        errno=err.errno,
+    )
 
 
 class RunOutput(NamedTuple):
@@ -166,26 +190,104 @@ def run_case(
         check_run_folder(folder)
     model = build_model(case)  # a set-up error leaves no folder behind
     with owned_run_folder(folder, unique=unique) as owned:
-        with open(owned.record("run.log"), "w", encoding="utf-8") as log:
+        return run_model(model, owned, t0, show_progress=show_progress, vtk=vtk, figures=figures)
 
-            def emit(line: str) -> None:
-                log.write(line + "\n")
-                log.flush()
 
-            for line in log_header(model):
-                emit(line)
-            try:
-                result = _simulate(model, emit, show_progress)
-            except SolverError as err:
-                emit(f"# failed: {err}")
-                raise _with_settings(err, case) from None
-            except Exception as err:
-                emit(f"# failed: {err}")
-                raise
-            for line in log_footer(result):
-                emit(line)
-        data = write_run(result, owned.folder, time.perf_counter() - t0, vtk=vtk, figures=figures, record=owned.record)
+class Cancelled(BaseException):
+    """A run's caller asked it to stop (its `stop()` said so: the sweep that wanted the case is
+    gone). A BaseException, like an interrupt: what the run wrote is removed, no failure recorded."""
+
+
+def run_model(
+    model,
+    owned: OwnedFolder,
+    t0: float | None = None,
+    show_progress: bool = False,
+    vtk: bool = True,
+    figures: bool = True,
+    stop: Callable[[], bool] | None = None,
+) -> RunOutput:
+    """Simulate a built model and write its files into the folder its caller owns, run.log first
+    and summary.json last. stop(), if given, is asked after every increment; when it answers True
+    the run raises Cancelled. t0 is when the run started (its set-up included)."""
+    t0 = time.perf_counter() if t0 is None else t0
+    case = model.case
+    log_path = owned.record("run.log")
+    with naming(log_path), open(log_path, "w", encoding="utf-8") as log:
+
+        def emit(line: str) -> None:
+            log.write(line + "\n")
+            log.flush()
+
+        for line in log_header(model):
+            emit(line)
+        try:
+            result = _simulate(model, emit, show_progress, stop)
+        except SolverError as err:
+            emit(f"# failed: {err}")
+            raise _with_settings(err, case) from None
+        except Exception as err:
+            emit(f"# failed: {err}")
+            raise
+        for line in log_footer(result):
+            emit(line)
+    data = write_run(result, owned.folder, time.perf_counter() - t0, vtk=vtk, figures=figures, record=owned.record)
     return RunOutput(result, data, owned.folder)
+
+
+#: How often a claim waits for the process that holds a case's folder (s).
+CLAIM_POLL_S = 0.5
+
+
+@contextmanager
+def claimed_folder(folder: Path, wanted: Callable[[], bool]) -> Iterator[OwnedFolder | None]:
+    """A sweep's case folder (created if needed), claimed for this process: held by the lock of a
+    run's folder (`owned_run_folder`) while the block runs, so that two processes never write one
+    case. If a live process holds it (a task of an earlier sweep that was killed and has not
+    noticed yet), this waits for it to let go, as long as wanted() says the case is still wanted,
+    and yields None if it is not any more; a holder that died released the lock with its death,
+    so its claim is retaken at once. As in a run's folder, an interrupted block (a signal,
+    Cancelled) removes what it recorded, and the folder if it created it and nothing else is
+    there; an OSError (a full disk) does the same and is raised as OutputError naming the path."""
+    folder = Path(folder)
+    try:
+        folder.parent.mkdir(parents=True, exist_ok=True)
+        folder.mkdir()
+        created = True
+    except FileExistsError:
+        created = False
+    except OSError as err:
+        raise _output_error(err, folder) from None
+
+    class Held(Exception):
+        pass
+
+    with ExitStack() as stack:
+        while not _try_lock(stack, folder, Held):
+            if not wanted():
+                break
+            time.sleep(CLAIM_POLL_S)
+        else:
+            owned = OwnedFolder(folder)
+            try:
+                yield owned
+            except OSError as err:
+                _remove_unfinished(owned, created)
+                raise _output_error(err, folder) from None
+            except BaseException as err:
+                if not isinstance(err, Exception):
+                    _remove_unfinished(owned, created)
+                raise
+            return
+    yield None
+
+
+def _try_lock(stack: ExitStack, folder: Path, held: type[Exception]) -> bool:
+    try:
+        stack.enter_context(exclusive_lock(folder, held))
+    except held:
+        return False
+    return True
 
 
 def simulate_case(model, progress=None, log=None) -> SimulationResult:
@@ -196,10 +298,15 @@ def simulate_case(model, progress=None, log=None) -> SimulationResult:
         raise _with_settings(err, model.case) from None
 
 
-def _simulate(model, emit, show_progress: bool) -> SimulationResult:
+def _simulate(model, emit, show_progress: bool, stop: Callable[[], bool] | None = None) -> SimulationResult:
     case = model.case
+
+    def check(state, row) -> None:
+        if stop is not None and stop():
+            raise Cancelled()
+
     if not show_progress:
-        return simulate(model, log=emit)
+        return simulate(model, progress=check if stop else None, log=emit)
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
     columns = [
@@ -215,11 +322,12 @@ def _simulate(model, emit, show_progress: bool) -> SimulationResult:
     total = case.cut_limit_mm if case.multi_chip else case.max_advance_mm
     with Progress(*columns, transient=False) as bar:
         task = bar.add_task("cut", total=total, fc=0.0, ft=0.0)
-        result = simulate(
-            model,
-            progress=lambda s, row: bar.update(task, completed=s.advance, fc=s.forces[0], ft=s.forces[1]),
-            log=emit,
-        )
+
+        def show(s, row) -> None:
+            check(s, row)
+            bar.update(task, completed=s.advance, fc=s.forces[0], ft=s.forces[1])
+
+        result = simulate(model, progress=show, log=emit)
         if case.multi_chip:
             bar.update(task, total=result.final.advance, completed=result.final.advance)
         else:

@@ -26,21 +26,41 @@ for command in (verify, bench, run, sweep, report, settings, version):
     app.command()(command)
 
 
+#: The signals that stop a command the way Ctrl-C does: a run removes what it wrote, a sweep stops
+#: its workers and keeps its finished cases, a benchmark ends its child process. SIGTERM is what
+#: `kill`, a batch system and systemd send; SIGHUP what a closed terminal or SSH session sends.
+STOP_SIGNALS = tuple(s for s in (signal.SIGINT, signal.SIGTERM, getattr(signal, "SIGHUP", None)) if s is not None)
+
+
 def _interrupt(signum, frame):
-    raise Interrupted()
+    # once: a second signal during the clean-up must not interrupt the clean-up itself
+    for s in STOP_SIGNALS:
+        signal.signal(s, signal.SIG_IGN)
+    raise Interrupted(signum)
+
+
+def _signal_name(signum: int) -> str:
+    try:
+        return signal.Signals(signum).name
+    except ValueError:
+        return f"signal {signum}"
 
 
 def main() -> None:
-    previous = signal.signal(signal.SIGINT, _interrupt)
+    previous = {s: signal.signal(s, _interrupt) for s in STOP_SIGNALS}
     reset_interrupt_note()
     try:
         app()
     except EfgcutError as err:
         error(str(err))
         sys.exit(2)
-    except (Interrupted, KeyboardInterrupt):
+    except KeyboardInterrupt:
         error(f"interrupted. {kept_on_interrupt()}")
         sys.exit(130)
+    except Interrupted as stop:
+        how = "interrupted" if stop.signum == signal.SIGINT else f"stopped by {_signal_name(stop.signum)}"
+        error(f"{how}. {kept_on_interrupt()}")
+        sys.exit(128 + stop.signum)
     except MemoryError:
         error(
             "out of memory. Fix: use fewer nodes or a lower quadrature_order, or lower max_memory_mb so that "
@@ -53,4 +73,5 @@ def main() -> None:
         error(f"cannot use{where}: {err.strerror or err}. Fix: check the path, its permissions and the free disk space")
         sys.exit(2)
     finally:
-        signal.signal(signal.SIGINT, previous)
+        for s, handler in previous.items():
+            signal.signal(s, handler)

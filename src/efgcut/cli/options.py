@@ -118,5 +118,6 @@ def int_list(text: str, option: str) -> list[int]:
 
 
 def check_jobs(jobs: int | None, fix: str) -> None:
-    if jobs is not None and jobs < 1:
-        raise EfgcutError(f"option --jobs {jobs}: need at least 1 worker. Fix: {fix}")
+    from ..studies.sweep.local import check_jobs as check
+
+    check(jobs, fix)

@@ -11,7 +11,20 @@ import json
 import math
 import os
 import tempfile
+from contextlib import contextmanager
 from pathlib import Path
+
+
+@contextmanager
+def naming(path: Path):
+    """An OSError in the block carries path as its filename if it names none: a write() that
+    fails on a full disk says only "No space left on device", and the user needs the file."""
+    try:
+        yield
+    except OSError as err:
+        if err.filename is not None or err.errno is None:
+            raise
+        raise OSError(err.errno, err.strerror or str(err), str(path)) from err
 
 
 def write_bytes_atomic(path: Path, data: bytes) -> None:

@@ -11,7 +11,7 @@ import time
 from pathlib import Path
 
 from ..cutting.results import summary
-from .atomic import write_csv_atomic, write_json_atomic
+from .atomic import naming, write_csv_atomic, write_json_atomic
 from .plots import damage_figure, forces_figure
 from .vtk import VtkWriter
 
@@ -44,17 +44,22 @@ def write_run(result, folder: Path, wall_time_s: float, vtk: bool = True, figure
     folder = Path(folder)
     path = record or (lambda name: folder / name)
     t = time.perf_counter()
-    write_csv_atomic(path("history.csv"), result.history)
+    # an OSError (a full disk) names the file it could not write (`naming`)
+    with naming(path("history.csv")):
+        write_csv_atomic(folder / "history.csv", result.history)
     if vtk:
         path("vtk"), path("results.pvd")
         writer = VtkWriter(folder, result.model)
         for i, snap in enumerate(result.snapshots):
             writer.write(i, snap)
     if figures:
-        forces_figure(result, path("forces.png"))
-        damage_figure(result, path("damage.png"))
+        with naming(path("forces.png")):
+            forces_figure(result, folder / "forces.png")
+        with naming(path("damage.png")):
+            damage_figure(result, folder / "damage.png")
     output_s = time.perf_counter() - t
     data = summary(result, wall_time_s + output_s)
     data["phase_times_s"]["output"] = output_s
-    write_json_atomic(path("summary.json"), data)
+    with naming(path("summary.json")):
+        write_json_atomic(folder / "summary.json", data)
     return data

@@ -15,7 +15,7 @@ from ..assembly.region import vector_operator
 from ..cutting.chips import active_nodes
 from ..material import LONGITUDINAL, SEPARATION, SHEAR, TRANSVERSE
 from ..postprocess import FieldRecovery
-from .atomic import write_text_atomic
+from .atomic import naming, write_text_atomic
 
 
 def _points3(p: np.ndarray) -> np.ndarray:
@@ -29,8 +29,9 @@ def _write_vtu(path: Path, mesh: meshio.Mesh) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     try:
-        meshio.write(tmp, mesh, file_format="vtu", binary=True)
-        os.replace(tmp, path)
+        with naming(path):
+            meshio.write(tmp, mesh, file_format="vtu", binary=True)
+            os.replace(tmp, path)
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
@@ -131,4 +132,5 @@ class VtkWriter:
         for t, part, rel in self.entries:
             lines.append(f'    <DataSet timestep="{t:.9g}" part="{part}" file={quoteattr(rel)}/>')
         lines += ["  </Collection>", "</VTKFile>", ""]
-        write_text_atomic(self.folder / "results.pvd", "\n".join(lines))
+        with naming(self.folder / "results.pvd"):
+            write_text_atomic(self.folder / "results.pvd", "\n".join(lines))

@@ -106,13 +106,26 @@ def connect(scheduler: str, timeout_s: float = 5.0):
     fail(type(box["error"]).__name__ if "error" in box else "no answer")
 
 
+#: How long a sweep waits with no live Dask worker, or without its scheduler, before it stops
+#: (resumably, saying so): a worker that restarts or a scheduler that comes back within this time
+#: keeps the sweep going. docs/cutting.md states it.
+CLUSTER_GONE_S = 30.0
+#: How often the sweep looks at its cases and at the cluster (s).
+CLUSTER_POLL_S = 1.0
+
+
+class ClusterGone(Exception):
+    """The sweep cannot go on on its cluster: no live worker, or no scheduler, for CLUSTER_GONE_S."""
+
+
 def run_on_cluster(
     client, work: Callable, tasks: list[tuple[str, tuple]], on_start: Callable[[int, int], None], on_done
 ) -> None:
     """work(*args) for each (key, args) in tasks on the cluster's workers, in order of priority
-    (the first first); on_start(slots, n submitted), then on_done(record) as each comes."""
-    from distributed import as_completed as dask_completed
-
+    (the first first); on_start(slots, n submitted), then on_done(record) as each comes. Raises
+    ClusterGone when the cluster has had no live worker, or the client no scheduler, for
+    CLUSTER_GONE_S; an interrupted or stopped sweep cancels every future it submitted (the tasks
+    themselves notice it within an increment: `run.run_one`)."""
     slots = max(1, sum(client.nthreads().values()))
     futures = []
     try:
@@ -121,8 +134,71 @@ def run_on_cluster(
             for rank, (key, args) in enumerate(tasks)
         ]
         on_start(slots, len(futures))
-        for fut in dask_completed(futures):
-            on_done(fut.result())
+        _collect(client, futures, on_done)
     except BaseException:
-        client.cancel(futures)
+        _cancel(client, futures)
         raise
+
+
+def _collect(client, futures: list, on_done) -> None:
+    from distributed import wait
+
+    pending, seen = set(futures), time.monotonic()
+    while pending:
+        try:
+            done, pending = wait(pending, timeout=CLUSTER_POLL_S, return_when="FIRST_COMPLETED")
+        except TimeoutError:
+            done = set()
+        for fut in done:
+            on_done(_record(client, fut))
+        problem = _cluster_problem(client)
+        if problem is None:
+            seen = time.monotonic()
+        elif time.monotonic() - seen > CLUSTER_GONE_S:
+            raise ClusterGone(f"{problem} for {CLUSTER_GONE_S:g} s")
+
+
+def _cluster_problem(client) -> str | None:
+    """None if the client has its scheduler and the scheduler a worker, else what is missing."""
+    if client.status not in ("running", "connecting"):
+        return f"the connection to the Dask scheduler is {client.status}"
+    try:
+        threads = client.nthreads(callback_timeout=CLUSTER_POLL_S * 5)
+    except Exception:  # the scheduler does not answer: gone, or restarting
+        return "the Dask scheduler has not answered"
+    return None if threads else "the Dask scheduler has had no worker"
+
+
+def _record(client, fut) -> dict:
+    """The record a finished future holds; a future that the cluster lost (its scheduler gone)
+    or whose task could not run there (KilledWorker: its worker died three times) stops the sweep."""
+    if fut.status == "finished":
+        return fut.result()
+    if fut.status == "cancelled":
+        raise ClusterGone("the Dask scheduler dropped the sweep's cases (it stopped, or lost the connection)")
+    try:
+        fut.result()
+    except Exception as err:
+        name = type(err).__name__
+        if name == "KilledWorker":
+            raise ClusterGone(
+                f"the worker running {fut.key} died each time it ran the case (killed, or out of memory)"
+            ) from None
+        raise ClusterGone(f"the case {fut.key} could not run on the cluster ({name}: {err})") from None
+    raise ClusterGone(f"the case {fut.key} ended in the state {fut.status!r}")
+
+
+def _cancel(client, futures: list) -> None:
+    """Cancel the sweep's futures within a bounded time (the scheduler may be gone already)."""
+    if not futures:
+        return
+    thread = threading.Thread(target=lambda: _quietly(client.cancel, futures, force=True), daemon=True)
+    thread.start()
+    thread.join(CLUSTER_POLL_S * 5)
+
+
+def _quietly(func, *args, **kwargs) -> None:
+    try:
+        func(*args, **kwargs)
+    except Exception:
+        pass

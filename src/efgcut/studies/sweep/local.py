@@ -22,6 +22,24 @@ from contextlib import contextmanager
 
 PR_SET_PDEATHSIG = 1
 PARENT_POLL_S = 0.5
+#: The most local worker processes a sweep starts: more than any machine has cores for, and few
+#: enough that the pool's semaphores and the processes' memory stay within what a system allows.
+MAX_JOBS = 1024
+
+
+def check_jobs(jobs: int | None, fix: str = "use e.g. --jobs 2, or leave it out") -> None:
+    """A number of local worker processes a sweep can start (None: one per core)."""
+    from ...errors import EfgcutError
+
+    if jobs is None:
+        return
+    if jobs < 1:
+        raise EfgcutError(f"option --jobs {jobs}: need at least 1 worker. Fix: {fix}")
+    if jobs > MAX_JOBS:
+        raise EfgcutError(
+            f"option --jobs {jobs}: more worker processes than efgcut starts on one machine (at most "
+            f"{MAX_JOBS}; this one has {os.cpu_count() or 1} cores). Fix: {fix}"
+        )
 
 
 class WorkerDied(Exception):
@@ -47,6 +65,11 @@ def single_threaded_children():
 
 def _worker_init(parent_pid: int) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C reaches the sweep, which stops the workers
+    die_with_parent(parent_pid)
+
+
+def die_with_parent(parent_pid: int) -> None:
+    """In a child process: end it when parent_pid, its parent, dies (kill -9 included)."""
     if sys.platform.startswith("linux"):
         try:
             import ctypes

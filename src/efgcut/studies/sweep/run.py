@@ -1,21 +1,30 @@
 """run_sweep: every pending case of a sweep, the longest first, on local processes or a Dask
-cluster, with results.csv rebuilt after each finished case."""
+cluster. Each case's folder is claimed by the process that runs it (`efgcut.runner.claimed_folder`)
+before anything is written there; results.csv gets one row appended per finished case
+(`store.ResultsFile`)."""
 
 from __future__ import annotations
 
 import os
+import sys
 import time
 import traceback
+from collections.abc import Callable
 from pathlib import Path
 
 from ...cutting.results import csv_values
-from ...errors import EfgcutError, FolderError
+from ...errors import EfgcutError, FolderError, OutputError
 from ...io.atomic import remove_stale_temporaries, write_json_atomic
-from ...runner import sweep_folder_above
+from ...io.folder import LOCK_FILE
+from ...runner import Cancelled, claimed_folder, run_model, sweep_folder_above
 from ..grid import Sweep
-from .cluster import connect, run_on_cluster
-from .local import WorkerDied, run_locally
-from .store import case_status, collect, event, prepare_store, sweep_lock, write_results
+from .cluster import ClusterGone, connect, run_on_cluster
+from .local import WorkerDied, check_jobs, run_locally
+from .store import ResultsFile, _read_json, event, prepare_store, sweep_lock
+
+#: What a case's record says of it: finished (done, failed), or not (cancelled: its sweep gave it
+#: up; stopped: its results could not be written, a full disk, which is no property of the case).
+FINISHED = ("done", "failed")
 
 
 def expected_cost(settings: dict) -> float:
@@ -29,20 +38,55 @@ def expected_cost(settings: dict) -> float:
     return estimate(make_case(**settings))["hours"]
 
 
-def run_one(settings: dict, folder: str, vtk: bool = False) -> dict:
-    """Run one case into folder (in a worker process); never raises for a case's own failure."""
-    from ...cutting.config import make_case
-    from ...runner import run_case  # deferred: reading a store need not import the model and the solvers
-
+def run_one(settings: dict, folder: str, vtk: bool = False, owner: str | None = None) -> dict:
+    """Run one case into its folder (an absolute path; in a worker process) and return its record:
+    status "done" or "failed" (the case's own failure, kept in error.json), "cancelled" (the sweep
+    that sent it, named by owner, the text of its lock, is gone or gave it up: nothing is kept) or
+    "stopped" (its results could not be written). Never raises for any of these."""
     folder = Path(folder)
+    return {"case_id": folder.name, **_run_one(settings, folder, vtk, owner)}
+
+
+def _run_one(settings: dict, folder: Path, vtk: bool, owner: str | None) -> dict:
     out, cid = folder.parent.parent, folder.name
-    t0 = time.perf_counter()
-    event(out, f"start {cid}")
+    wanted = still_wanted(out, owner)
     try:
-        (folder / "error.json").unlink(missing_ok=True)
-        data = run_case(make_case(**settings), folder, show_progress=False, vtk=vtk).summary
-        event(out, f"done {cid}")
-        return {"status": "done", **csv_values(data)}
+        if not wanted():
+            return {"status": "cancelled"}
+        with claimed_folder(folder, wanted) as owned:
+            if owned is None:
+                return {"status": "cancelled"}
+            return _run_claimed(settings, owned, out, cid, vtk, wanted)
+    except Cancelled:
+        return {"status": "cancelled"}
+    except OutputError as err:
+        return {"status": "stopped", "error": str(err)}
+    except OSError as err:  # the events log or error.json could not be written
+        return {"status": "stopped", "error": f"cannot write {err.filename or out}: {err.strerror or err}"}
+
+
+def _run_claimed(settings: dict, owned, out: Path, cid: str, vtk: bool, wanted: Callable[[], bool]) -> dict:
+    from ...cutting.config import make_case
+    from ...cutting.model import build_model  # deferred: reading a store need not import the model
+
+    folder = owned.folder
+    done = _read_json(folder / "summary.json")
+    if isinstance(done, dict):  # finished by an earlier holder of the claim: not run again
+        return {"status": "done", **csv_values(done)}
+    owned.remove_recorded()  # what an unfinished earlier attempt wrote, its error.json included
+    (folder / "error.json").unlink(missing_ok=True)
+    event(out, f"start {cid}")
+    t0 = time.perf_counter()
+    try:
+        model = build_model(make_case(**settings))
+        if not wanted():
+            raise Cancelled()
+        run_model(model, owned, t0, vtk=vtk, stop=lambda: not wanted())
+    except Cancelled:
+        event(out, f"cancelled {cid}")
+        raise
+    except (OutputError, OSError):
+        raise
     except Exception as err:  # a failed case is recorded, the sweep goes on
         message = str(err) if isinstance(err, EfgcutError) else f"{type(err).__name__}: {err}"
         record = {
@@ -51,10 +95,43 @@ def run_one(settings: dict, folder: str, vtk: bool = False) -> dict:
             "wall_time_s": time.perf_counter() - t0,
             "traceback": None if isinstance(err, EfgcutError) else traceback.format_exc(),
         }
-        folder.mkdir(parents=True, exist_ok=True)
-        write_json_atomic(folder / "error.json", record)
+        write_json_atomic(owned.record("error.json"), record)
         event(out, f"failed {cid}")
         return record
+    event(out, f"done {cid}")
+    return {"status": "done", **csv_values(_read_json(folder / "summary.json") or {})}
+
+
+def still_wanted(out: Path, owner: str | None) -> Callable[[], bool]:
+    """Whether the sweep that sent a case still wants it: the sweep folder's lock still names
+    that sweep (owner: its text; a resumed sweep names itself there, so the tasks of a killed one
+    stop), and on a Dask worker, the case's task is not cancelled (Ctrl-C of the sweep, or its
+    client gone: Dask cannot stop a running task, the task has to stop itself)."""
+    lock = Path(out) / LOCK_FILE
+
+    def wanted() -> bool:
+        if owner is not None:
+            try:
+                if lock.read_text(encoding="utf-8", errors="replace").strip() != owner:
+                    return False
+            except OSError:
+                return False
+        return not _dask_task_cancelled()
+
+    return wanted
+
+
+def _dask_task_cancelled() -> bool:
+    if "distributed" not in sys.modules:  # not on a Dask worker (a local process imports none)
+        return False
+    from distributed import get_worker
+
+    try:
+        worker = get_worker()
+    except ValueError:
+        return False
+    task = worker.state.tasks.get(worker.get_current_task())
+    return task is None or task.state in ("cancelled", "released", "forgotten")
 
 
 def run_sweep(
@@ -65,10 +142,13 @@ def run_sweep(
     vtk: bool = False,
     retry_failed: bool = False,
     on_progress=None,
+    work: Callable[..., dict] = run_one,
 ) -> list[dict]:
     """Run every pending case; returns the rows of results.csv. on_progress(counts) hears of the
-    cases total, done, failed, running and skipped as they change."""
+    cases total, done, failed, running and skipped as they change. work(settings, folder, vtk,
+    owner) runs one case in a worker and returns its record (`run_one`; a stand-in for a benchmark)."""
     out = Path(out)
+    check_jobs(jobs)
     sweep.check_size()
     root = sweep_folder_above(out.resolve().parent)
     if root is not None:
@@ -82,17 +162,93 @@ def run_sweep(
         with sweep_lock(out):
             remove_stale_temporaries(out)
             cases = prepare_store(out, sweep)
-            return _run(out, cases, client, jobs, vtk, retry_failed, on_progress)
+            plan = _Plan(out, cases, jobs, vtk, retry_failed, work)
+            return plan.run(client, on_progress)
     finally:
         if client is not None:
-            client.close()
+            _close(client)
 
 
-class _Progress:
-    """The counts on_progress hears; results.csv rebuilt after every finished case."""
+def _close(client) -> None:
+    import threading
 
-    def __init__(self, out: Path, counts: dict, on_progress):
-        self.out, self.counts, self.on_progress, self.slots = out, counts, on_progress, 1
+    thread = threading.Thread(target=client.close, daemon=True, name="efgcut-dask-close")
+    thread.start()
+    thread.join(5.0)
+
+
+class _Stop(Exception):
+    """A case's results could not be written: the sweep stops, resumably."""
+
+
+class _Plan:
+    """The cases of one sweep to run, the counts on_progress hears, and results.csv."""
+
+    def __init__(self, out: Path, cases: list[dict], jobs, vtk: bool, retry_failed: bool, work):
+        self.out, self.jobs, self.vtk, self.work = out, jobs, vtk, work
+        self.results = ResultsFile(out)  # rebuilt once, at the start or the resume
+        status = {row["case_id"]: row["status"] for row in self.results.rows}
+        self.todo = [c for c in cases if status[c["id"]] == "pending" or (retry_failed and status[c["id"]] == "failed")]
+        self.todo.sort(key=lambda c: -expected_cost(c["settings"]))
+        self.counts = {
+            "total": len(cases),
+            "done": sum(v == "done" for v in status.values()),
+            "failed": sum(v == "failed" for v in status.values()) if not retry_failed else 0,
+            "running": 0,
+            "skipped": len(cases) - len(self.todo),
+        }
+        self.slots, self.on_progress = 1, None
+        # the tasks compare this with the lock to know that their sweep still wants them
+        self.owner = (out / LOCK_FILE).read_text(encoding="utf-8", errors="replace").strip()
+
+    def run(self, client, on_progress) -> list[dict]:
+        self.on_progress = on_progress
+        if not self.todo:
+            self.results.write_whole()
+            return self.results.rows
+        root = self.out.resolve()  # workers may run elsewhere: paths they are sent are absolute
+        args = [(c["id"], (c["settings"], str(root / "cases" / c["id"]), self.vtk, self.owner)) for c in self.todo]
+        try:
+            self._dispatch(client, args)
+        except BaseException as err:
+            self._write_whole_quietly()
+            raise self._stopped(err) from None
+        self.results.write_whole()
+        return self.results.rows
+
+    def _dispatch(self, client, args) -> None:
+        if client is not None:
+            run_on_cluster(client, self.work, args, self.started, self.finished)
+        else:
+            workers = max(1, min(self.jobs or os.cpu_count() or 1, len(args)))  # no more than cases
+            started = lambda n: self.started(workers, n)  # noqa: E731
+            run_locally(self.work, [a for _, a in args], workers, started, self.finished)
+
+    def _stopped(self, err: BaseException) -> BaseException:
+        """The message of a sweep that stopped before its end (or the exception as it came)."""
+        kept = f"its finished cases are kept in {self.out}"
+        if isinstance(err, WorkerDied):
+            return EfgcutError(
+                f"a worker process died (killed, or out of memory) while the sweep in {self.out} ran; {kept}. "
+                "Fix: repeat the command to resume (with fewer --jobs if memory ran out)"
+            )
+        if isinstance(err, ClusterGone):
+            return EfgcutError(
+                f"the sweep stopped: {err}; {kept}, the others run when it is resumed. Fix: start the scheduler "
+                "and its workers (`dask scheduler`, `dask worker ADDRESS`) and repeat the command to resume"
+            )
+        if isinstance(err, _Stop):
+            return EfgcutError(
+                f"the sweep stopped: {err}; {kept}, and that case runs again when it is resumed. "
+                "Fix: free space on that disk and repeat the command to resume"
+            )
+        return err
+
+    def _write_whole_quietly(self) -> None:
+        try:
+            self.results.write_whole()
+        except OSError:  # the disk that stopped the sweep: the resume rebuilds the file
+            pass
 
     def started(self, slots: int, submitted: int) -> None:
         self.slots = slots
@@ -100,48 +256,16 @@ class _Progress:
         self._tell()
 
     def finished(self, record: dict) -> None:
+        status = record["status"]
+        if status == "stopped":
+            raise _Stop(record["error"])
+        if status in FINISHED:
+            self.results.add(record["case_id"], status, record)
+            self.counts[status] += 1
         c = self.counts
-        c["done" if record["status"] == "done" else "failed"] += 1
         c["running"] = min(self.slots, c["total"] - c["done"] - c["failed"])
-        write_results(self.out)
         self._tell()
 
     def _tell(self) -> None:
         if self.on_progress:
             self.on_progress(dict(self.counts))
-
-
-def _run(out, cases, client, jobs, vtk, retry_failed, on_progress) -> list[dict]:
-    status = {c["id"]: case_status(out, c["id"]) for c in cases}
-    todo = [c for c in cases if status[c["id"]] == "pending" or (retry_failed and status[c["id"]] == "failed")]
-    todo.sort(key=lambda c: -expected_cost(c["settings"]))
-    counts = {
-        "total": len(cases),
-        "done": sum(v == "done" for v in status.values()),
-        "failed": sum(v == "failed" for v in status.values()) if not retry_failed else 0,
-        "running": 0,
-        "skipped": len(cases) - len(todo),
-    }
-    write_results(out)
-    if not todo:
-        return collect(out)
-    progress = _Progress(out, counts, on_progress)
-    args = [(c["id"], (c["settings"], str(out / "cases" / c["id"]), vtk)) for c in todo]
-    try:
-        if client is not None:
-            run_on_cluster(client, run_one, args, progress.started, progress.finished)
-        else:
-            workers = max(1, jobs or os.cpu_count() or 1)
-            started = lambda n: progress.started(workers, n)  # noqa: E731
-            run_locally(run_one, [a for _, a in args], workers, started, progress.finished)
-    except WorkerDied:
-        write_results(out)
-        raise EfgcutError(
-            f"a worker process died (killed, or out of memory) while the sweep in {out} ran; "
-            "its finished cases are kept. Fix: repeat the command to resume (with fewer "
-            "--jobs if memory ran out)"
-        ) from None
-    except BaseException:
-        write_results(out)
-        raise
-    return collect(out)

@@ -12,6 +12,7 @@ a folder holding a different sweep, or in use by a live sweep, is refused.
 
 from __future__ import annotations
 
+import errno
 import json
 import os
 import shutil
@@ -22,7 +23,7 @@ from pathlib import Path
 from ..._version import __version__
 from ...cutting.results import CSV_COLUMNS, NUMBER_COLUMNS, csv_values
 from ...errors import FolderError
-from ...io.atomic import is_temporary, write_csv_atomic, write_json_atomic
+from ...io.atomic import finite_or_none, is_temporary, naming, write_csv_atomic, write_json_atomic, write_text_atomic
 from ...io.folder import LOCK_FILE, exclusive_lock
 from ...runner import SWEEP_FILE
 from ..grid import Sweep, case_id
@@ -130,33 +131,45 @@ def sweep_lock(out: Path):
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise FolderError(f"--out {out}: is a file, not a folder. Fix: name a new folder")
-    created = not out.exists()
     new_lock = not (out / LOCK_FILE).exists()
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as err:
-        raise FolderError(
-            f"--out {out}: cannot be created or written ({err.strerror}). Fix: name a folder you can write to"
-        ) from None
+    created = False
+
+    class Busy(FolderError):
+        pass
 
     def busy(holder: str) -> FolderError:
-        return FolderError(
+        return Busy(
             f"--out {out} is in use by a running sweep ({holder}). Fix: wait for it to finish, "
             "or stop it (its finished cases are kept) and repeat the command"
         )
 
-    with exclusive_lock(out, busy):
+    try:
+        # the folder is created inside the clean-up below: a signal between its creation and the
+        # sweep's definition (SIGTERM early in a sweep) leaves no folder holding only a lock
         try:
+            out.parent.mkdir(parents=True, exist_ok=True)
+            out.mkdir()
+            created = True
+        except FileExistsError:
+            pass
+        except OSError as err:
+            raise FolderError(
+                f"--out {out}: cannot be created or written ({err.strerror}). Fix: name a folder you can write to"
+            ) from None
+        with exclusive_lock(out, busy):
             yield
-        except BaseException:
-            # a sweep that stopped before writing its definition leaves nothing behind: not its
-            # folder, nor its lock file in a folder that was refused
-            if not (out / SWEEP_FILE).exists():
-                if created:
-                    shutil.rmtree(out, ignore_errors=True)
-                elif new_lock:
-                    (out / LOCK_FILE).unlink(missing_ok=True)
-            raise
+    except Busy as err:
+        # another sweep holds the folder: nothing of it is touched
+        raise FolderError(str(err)) from None
+    except BaseException:
+        # a sweep that stopped before writing its definition leaves nothing behind: not its
+        # folder, nor its lock file in a folder that was refused
+        if not (out / SWEEP_FILE).exists():
+            if created:
+                shutil.rmtree(out, ignore_errors=True)
+            elif new_lock:
+                (out / LOCK_FILE).unlink(missing_ok=True)
+        raise
 
 
 def event(out: Path, text: str) -> None:
@@ -186,7 +199,6 @@ def collect(out: Path) -> list[dict]:
     axes = list(meta["definition"]["axes"])
     rows = []
     for case in meta["cases"]:
-        row = {"case_id": case["id"], **{k: case["settings"].get(k) for k in axes}}
         folder = out / "cases" / case["id"]
         status = case_status(out, case["id"])
         data = (
@@ -194,11 +206,18 @@ def collect(out: Path) -> list[dict]:
         )
         if not isinstance(data, dict):  # damaged since: no result
             status, data = "pending", {}
-        row["status"] = status
-        row.update(csv_values(data))
-        row["error"] = data.get("error", "")
-        rows.append(row)
+        rows.append(case_row(case, axes, status, data))
     return rows
+
+
+def case_row(case: dict, axes: list[str], status: str, data: dict) -> dict:
+    """results.csv's row of a case ({'id', 'settings'}): its swept settings, its status and the
+    results of data (its summary.json, or error.json if it failed)."""
+    row = {"case_id": case["id"], **{k: case["settings"].get(k) for k in axes}}
+    row["status"] = status
+    row.update(csv_values(data))
+    row["error"] = data.get("error", "")
+    return row
 
 
 def write_results(out: Path) -> list[dict]:
@@ -258,3 +277,91 @@ def _csv_problem(path: Path) -> str | None:
                 except ValueError:
                     return f"line {number}: {key} {value!r} is not a number"
     return None
+
+
+class ResultsFile:
+    """results.csv while a sweep runs, in time linear in its cases (a rebuild from every case's
+    summary after each finished case made it quadratic: 0.28 s per rebuild at 3,000 cases):
+
+    - rebuilt from the case folders (`collect`) when the sweep starts or resumes, listing the
+      cases finished so far;
+    - one row appended as each case finishes: one O_APPEND write of a whole line, which a full
+      disk that cuts it short takes back, so a reader or a kill -9 finds whole rows only;
+    - written whole when the sweep ends or stops (atomically, in sweep.json's order, every case
+      not finished as pending): the table a rebuild from the case folders gives.
+
+    `efgcut report` rebuilds it first (`rebuild_results`), a resume on start. seconds is the time
+    spent on it (what `efgcut bench --results-store` measures)."""
+
+    def __init__(self, out: Path):
+        t = time.perf_counter()
+        self.path = Path(out) / "results.csv"
+        meta = read_sweep_file(out)
+        self.axes = list(meta["definition"]["axes"])
+        self.cases = {c["id"]: c for c in meta["cases"]}
+        self.rows = collect(out)
+        self.index = {row["case_id"]: i for i, row in enumerate(self.rows)}
+        self.header = ["case_id", *self.axes, "status", *CSV_COLUMNS, "error"]
+        finished = [row for row in self.rows if row["status"] != "pending"]
+        write_text_atomic(self.path, _csv_lines(self.header, finished, header=True))
+        self.seconds = time.perf_counter() - t
+
+    def add(self, cid: str, status: str, data: dict) -> dict:
+        """The finished case cid's row (data: its summary, or its error record), appended."""
+        t = time.perf_counter()
+        row = case_row(self.cases[cid], self.axes, status, data)
+        self.rows[self.index[cid]] = row
+        _append(self.path, _csv_lines(self.header, [row], header=False).encode())
+        self.seconds += time.perf_counter() - t
+        return row
+
+    def write_whole(self) -> None:
+        t = time.perf_counter()
+        write_csv_atomic(self.path, self.rows)
+        self.seconds += time.perf_counter() - t
+
+
+def _csv_lines(columns: list[str], rows: list[dict], header: bool) -> str:
+    """rows as CSV lines of the columns, as `write_csv_atomic` writes them (header: with the header line)."""
+    import csv
+    import io
+
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=columns)
+    if header:
+        writer.writeheader()
+    writer.writerows(finite_or_none(rows))
+    return buf.getvalue()
+
+
+def _append(path: Path, data: bytes) -> None:
+    """data at the end of path in one write; a write cut short (a full disk) is taken back, so
+    that the file never ends in a torn row."""
+    with naming(path):
+        fd = os.open(path, os.O_WRONLY | os.O_APPEND)
+        try:
+            size = os.fstat(fd).st_size
+            written = os.write(fd, data)
+            if written != len(data):
+                os.ftruncate(fd, size)
+                raise OSError(errno.ENOSPC, f"{os.strerror(errno.ENOSPC)} (a row was cut short and taken back)")
+        finally:
+            os.close(fd)
+
+
+def rebuild_results(folder: Path) -> bool:
+    """results.csv rebuilt from the case folders (before a report), unless a sweep runs there
+    now: it appends to the file as its cases finish. Returns whether it was rebuilt."""
+    folder = Path(folder)
+    if not (folder / SWEEP_FILE).is_file():
+        return False
+
+    class Running(Exception):
+        pass
+
+    try:
+        with exclusive_lock(folder, Running):
+            write_results(folder)
+    except Running:
+        return False
+    return True
