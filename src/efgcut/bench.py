@@ -7,7 +7,10 @@ per node spacing, the bottom edge clamped and the top edge loaded.
 
 from __future__ import annotations
 
+import functools
+import json
 import multiprocessing as mp
+import os
 import queue as queues
 import resource
 import signal
@@ -114,7 +117,10 @@ def bench_case(
     return out
 
 
-def _child(queue, func, args, kwargs):
+def _child(queue, parent_pid, func, args, kwargs):
+    from .studies.sweep.local import die_with_parent
+
+    die_with_parent(parent_pid)  # a benchmark killed with kill -9 leaves no process behind
     try:
         queue.put(func(*args, **kwargs))
     except BaseException as err:  # reported in the parent
@@ -132,7 +138,7 @@ def in_child(func, *args, **kwargs):
     ctx = mp.get_context("spawn")
     queue = ctx.Queue()
     # daemon: an interrupted parent does not wait for the benchmark at its exit
-    proc = ctx.Process(target=_child, args=(queue, func, args, kwargs), daemon=True)
+    proc = ctx.Process(target=_child, args=(queue, os.getpid(), func, args, kwargs), daemon=True)
     proc.start()
     try:
         while True:
@@ -290,4 +296,65 @@ def bench_sweep(study: str = "paper-forces", jobs: int = 2) -> dict:
         "wall_s": wall,
         "sum_of_case_wall_s": sum(t for t, _ in times),
         "slowest_cases": [{"case_id": cid, "wall_s": w} for w, cid in times[:5]],
+    }
+
+
+def stub_case(template: str, settings: dict, folder: str, vtk: bool = False, owner: str | None = None) -> dict:
+    """A stand-in for a sweep's `run_one` in `bench_results_store`: the case's folder claimed as a
+    real case's, and the summary.json of a real run (template) written into it, with the events
+    log's lines, in a few milliseconds instead of seconds."""
+    from .cutting.results import csv_values
+    from .io.atomic import write_json_atomic
+    from .runner import claimed_folder
+    from .studies.sweep.run import still_wanted
+    from .studies.sweep.store import event
+
+    path = Path(folder)
+    out = path.parent.parent
+    data = json.loads(Path(template).read_text(encoding="utf-8"))
+    with claimed_folder(path, still_wanted(out, owner)) as owned:
+        event(out, f"start {path.name}")
+        write_json_atomic(owned.record("summary.json"), data)
+        event(out, f"done {path.name}")
+    return {"case_id": path.name, "status": "done", **csv_values(data)}
+
+
+def bench_results_store(n_cases: int = 5000, jobs: int = 2) -> dict:
+    """A sweep of n_cases stub cases (`stub_case`) in a temporary folder: its wall time, the time it
+    spent maintaining results.csv (rebuilt at the start, a row appended per case, written whole at
+    the end) and that share; and, for scale, one rebuild of the finished table from every case's
+    summary, which the store did after every case before."""
+    from .cutting.config import make_case
+    from .runner import run_case
+    from .studies import build_sweep, run_sweep
+    from .studies.sweep import write_results
+
+    rakes = [f"{r}" for r in range(-20, 30)]  # 50 rake angles x n_cases / 50 friction coefficients
+    n_friction = max(1, -(-n_cases // len(rakes)))
+    frictions = [f"{0.9 * k / n_friction:.6f}" for k in range(n_friction)]
+    sweep = build_sweep(None, {"rake": ",".join(rakes), "friction": ",".join(frictions)}, None)
+    with tempfile.TemporaryDirectory(prefix="efgcut-bench-store-") as tmp:
+        template = (
+            run_case(
+                make_case(nodes=1200, max_advance_mm=0.01), Path(tmp) / "template", show_progress=False, vtk=False
+            ).folder
+            / "summary.json"
+        )
+        timings: dict = {}
+        t = time.perf_counter()
+        rows = run_sweep(
+            Path(tmp) / "sweep", sweep, jobs=jobs, work=functools.partial(stub_case, str(template)), timings=timings
+        )
+        wall = time.perf_counter() - t
+        t = time.perf_counter()
+        write_results(Path(tmp) / "sweep")
+        rebuild = time.perf_counter() - t
+    return {
+        "cases": len(rows),
+        "done": sum(r["status"] == "done" for r in rows),
+        "jobs": jobs,
+        "wall_s": wall,
+        "results_csv_s": timings["results_csv_s"],
+        "results_csv_share_pct": 100.0 * timings["results_csv_s"] / wall,
+        "one_rebuild_s": rebuild,
     }

@@ -103,11 +103,11 @@ def _create(folder: Path, unique: bool, option: str) -> tuple[Path, bool]:
     while True:
         try:
             folder.parent.mkdir(parents=True, exist_ok=True)
-            folder.mkdir(exist_ok=not unique)
+            folder.mkdir()
             return folder, True
         except FileExistsError:
             if not unique:
-                return folder, False
+                return folder, False  # the user's folder: never removed
             k += 1
             folder = base.with_name(f"{base.name}-{k}")
         except OSError as err:

@@ -114,7 +114,7 @@ def _print_outcome(rows: list[dict], folder: Path) -> None:
 def report(folder: Path = typer.Argument(..., help="A sweep's results folder.")) -> None:
     """Figures, a Markdown report and a self-contained HTML page from a sweep folder."""
     from ..studies import build_report
-    from ..studies.sweep import check_results_file
+    from ..studies.sweep import check_results_file, rebuild_results
 
     on_interrupt(
         "The sweep's results are kept; its report/ folder may hold some of the new figures beside the old "
@@ -123,6 +123,10 @@ def report(folder: Path = typer.Argument(..., help="A sweep's results folder."))
     note = check_results_file(folder)
     if note:
         say(note)
+    # the cases as their folders hold them (a sweep killed after a case finished has no row of it
+    # yet); a sweep running there now is reported as far as its rows go
+    if not rebuild_results(folder) and (folder / "sweep.json").is_file():
+        say(f"note: a sweep is running in {folder}: the report shows the cases it has finished so far")
     out = build_report(folder)
     say(f"wrote {len(out['figures'])} figure(s), report.md and report.html in {out['folder']}")
     for rake, lines in out["tables"]:

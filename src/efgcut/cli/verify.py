@@ -55,7 +55,12 @@ def bench(
     ladder: bool = typer.Option(False, "--ladder", help="Cutting cases at --nodes instead of the default case only."),
     core: bool = typer.Option(False, "--core", help="Benchmark the EFG core (plate problem) at --nodes instead."),
     sweep: str | None = typer.Option(None, "--sweep", help="Time a whole built-in sweep instead, e.g. paper-forces."),
-    jobs: int = typer.Option(2, "--jobs", help="Worker processes of --sweep (at least 1)."),
+    jobs: int = typer.Option(2, "--jobs", help="Worker processes of --sweep and --results-store (at least 1)."),
+    results_store: int | None = typer.Option(
+        None,
+        "--results-store",
+        help="Time the results store instead: a sweep of N stub cases (e.g. 5000) and its share spent on results.csv.",
+    ),
     nodes: str = typer.Option("2016,9288,39903", help="Comma-separated node counts for --ladder and --core."),
     fibre_angle: float = typer.Option(45.0, "--fibre-angle", help=setting_help("fibre_angle_deg")),
     reference: bool = typer.Option(True, "--reference/--no-reference", help="Also run the plain full-Newton path."),
@@ -75,7 +80,9 @@ def bench(
         "Nothing was written: bench writes its --json file only when every benchmark has run, "
         "and a benchmark's temporary files and process end with it"
     )
-    if sweep:
+    if results_store is not None:
+        rows = [_bench_results_store(results_store, jobs)]
+    elif sweep:
         rows = [_bench_sweep(sweep, jobs)]
     elif core:
         core_settings = {"d_max": dmax, "weight": weight, "integration": integration, "backends": names}
@@ -101,6 +108,21 @@ def _bench_sweep(study: str, jobs: int) -> dict:
     say(
         f"sweep {r['study']}: {r['done']} of {r['cases']} cases done in {r['wall_s']:.1f} s wall with "
         f"{r['jobs']} workers (sum of the cases' own wall times {r['sum_of_case_wall_s']:.1f} s); slowest: {slow}"
+    )
+    return r
+
+
+def _bench_results_store(n_cases: int, jobs: int) -> dict:
+    from .. import bench as benchmarks
+
+    if not 1 <= n_cases <= 10_000:
+        raise EfgcutError(f"option --results-store {n_cases}: give a number of cases from 1 to 10000, e.g. 5000")
+    with console.status(f"running a sweep of {n_cases} stub cases with {jobs} workers ..."):
+        r = benchmarks.bench_results_store(n_cases, jobs)
+    say(
+        f"results store: {r['done']} of {r['cases']} stub cases in {r['wall_s']:.1f} s wall with {r['jobs']} "
+        f"workers, {r['results_csv_s']:.2f} s of it maintaining results.csv ({r['results_csv_share_pct']:.2f} %); "
+        f"one rebuild of the finished table from every case's summary takes {r['one_rebuild_s']:.2f} s"
     )
     return r
 

@@ -7,22 +7,25 @@ run       run_sweep, which ties them: the pending cases, longest first, to the w
 """
 
 from .cluster import check_scheduler_address, connect
-from .run import expected_cost, run_one, run_sweep
+from .run import expected_cost, run_one, run_sweep, still_wanted
 from .store import (
     EVENTS_FILE,
     LOCK_FILE,
     SWEEP_FILE,
+    ResultsFile,
     case_status,
     check_results_file,
     collect,
     prepare_store,
     read_sweep_file,
+    rebuild_results,
     sweep_lock,
     write_results,
 )
 
 __all__ = [
     "EVENTS_FILE",
+    "ResultsFile",
     "LOCK_FILE",
     "SWEEP_FILE",
     "case_status",
@@ -33,8 +36,10 @@ __all__ = [
     "expected_cost",
     "prepare_store",
     "read_sweep_file",
+    "rebuild_results",
     "run_one",
     "run_sweep",
+    "still_wanted",
     "sweep_lock",
     "write_results",
 ]

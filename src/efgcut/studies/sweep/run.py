@@ -20,7 +20,7 @@ from ...runner import Cancelled, claimed_folder, run_model, sweep_folder_above
 from ..grid import Sweep
 from .cluster import ClusterGone, connect, run_on_cluster
 from .local import WorkerDied, check_jobs, run_locally
-from .store import ResultsFile, _read_json, event, prepare_store, sweep_lock
+from .store import ResultsFile, _read_json, event, prepare_store, sweep_lock, write_results
 
 #: What a case's record says of it: finished (done, failed), or not (cancelled: its sweep gave it
 #: up; stopped: its results could not be written, a full disk, which is no property of the case).
@@ -143,10 +143,12 @@ def run_sweep(
     retry_failed: bool = False,
     on_progress=None,
     work: Callable[..., dict] = run_one,
+    timings: dict | None = None,
 ) -> list[dict]:
     """Run every pending case; returns the rows of results.csv. on_progress(counts) hears of the
     cases total, done, failed, running and skipped as they change. work(settings, folder, vtk,
-    owner) runs one case in a worker and returns its record (`run_one`; a stand-in for a benchmark)."""
+    owner) runs one case in a worker and returns its record (`run_one`; a stand-in for a benchmark);
+    timings, if given, gets results_csv_s, the seconds spent maintaining results.csv."""
     out = Path(out)
     check_jobs(jobs)
     sweep.check_size()
@@ -163,7 +165,11 @@ def run_sweep(
             remove_stale_temporaries(out)
             cases = prepare_store(out, sweep)
             plan = _Plan(out, cases, jobs, vtk, retry_failed, work)
-            return plan.run(client, on_progress)
+            try:
+                return plan.run(client, on_progress)
+            finally:
+                if timings is not None:
+                    timings["results_csv_s"] = plan.results.seconds
     finally:
         if client is not None:
             _close(client)
@@ -211,7 +217,7 @@ class _Plan:
         try:
             self._dispatch(client, args)
         except BaseException as err:
-            self._write_whole_quietly()
+            self._rebuild_quietly()
             raise self._stopped(err) from None
         self.results.write_whole()
         return self.results.rows
@@ -237,6 +243,8 @@ class _Plan:
                 f"the sweep stopped: {err}; {kept}, the others run when it is resumed. Fix: start the scheduler "
                 "and its workers (`dask scheduler`, `dask worker ADDRESS`) and repeat the command to resume"
             )
+        if isinstance(err, OSError):  # results.csv or the events log could not be written
+            err = _Stop(f"cannot write {err.filename or self.out}: {err.strerror or err}")
         if isinstance(err, _Stop):
             return EfgcutError(
                 f"the sweep stopped: {err}; {kept}, and that case runs again when it is resumed. "
@@ -244,10 +252,12 @@ class _Plan:
             )
         return err
 
-    def _write_whole_quietly(self) -> None:
+    def _rebuild_quietly(self) -> None:
+        """results.csv of a stopped sweep, from the case folders: a worker may have finished a case
+        that this process did not hear of before it stopped the workers."""
         try:
-            self.results.write_whole()
-        except OSError:  # the disk that stopped the sweep: the resume rebuilds the file
+            write_results(self.out)
+        except Exception:  # the disk that stopped the sweep, a damaged folder: the resume rebuilds it
             pass
 
     def started(self, slots: int, submitted: int) -> None:

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import errno
 import json
+import math
 import os
 import shutil
 import time
@@ -23,7 +24,7 @@ from pathlib import Path
 from ..._version import __version__
 from ...cutting.results import CSV_COLUMNS, NUMBER_COLUMNS, csv_values
 from ...errors import FolderError
-from ...io.atomic import finite_or_none, is_temporary, naming, write_csv_atomic, write_json_atomic, write_text_atomic
+from ...io.atomic import is_temporary, naming, write_csv_atomic, write_json_atomic, write_text_atomic
 from ...io.folder import LOCK_FILE, exclusive_lock
 from ...runner import SWEEP_FILE
 from ..grid import Sweep, case_id
@@ -198,25 +199,35 @@ def collect(out: Path) -> list[dict]:
     meta = read_sweep_file(out)
     axes = list(meta["definition"]["axes"])
     rows = []
+    started = _case_folders(out)  # a case never started has no folder: nothing to look for in it
     for case in meta["cases"]:
-        folder = out / "cases" / case["id"]
-        status = case_status(out, case["id"])
-        data = (
-            _read_json(folder / ("summary.json" if status == "done" else "error.json")) if status != "pending" else {}
-        )
+        status = case_status(out, case["id"]) if case["id"] in started else "pending"
+        data = {}
+        if status != "pending":
+            data = _read_json(out / "cases" / case["id"] / ("summary.json" if status == "done" else "error.json"))
         if not isinstance(data, dict):  # damaged since: no result
             status, data = "pending", {}
-        rows.append(case_row(case, axes, status, data))
+        rows.append(case_row(case, axes, status, csv_values(data) if data else dict(_NO_VALUES), data.get("error", "")))
     return rows
 
 
-def case_row(case: dict, axes: list[str], status: str, data: dict) -> dict:
-    """results.csv's row of a case ({'id', 'settings'}): its swept settings, its status and the
-    results of data (its summary.json, or error.json if it failed)."""
+_NO_VALUES = csv_values({})
+
+
+def _case_folders(out: Path) -> set[str]:
+    try:
+        return set(os.listdir(Path(out) / "cases"))
+    except FileNotFoundError:
+        return set()
+
+
+def case_row(case: dict, axes: list[str], status: str, values: dict, error: str) -> dict:
+    """results.csv's row of a case ({'id', 'settings'}): its swept settings, its status, its
+    results (values: `csv_values` of its summary.json, or of error.json if it failed) and error."""
     row = {"case_id": case["id"], **{k: case["settings"].get(k) for k in axes}}
     row["status"] = status
-    row.update(csv_values(data))
-    row["error"] = data.get("error", "")
+    row.update(values)
+    row["error"] = error
     return row
 
 
@@ -306,10 +317,12 @@ class ResultsFile:
         write_text_atomic(self.path, _csv_lines(self.header, finished, header=True))
         self.seconds = time.perf_counter() - t
 
-    def add(self, cid: str, status: str, data: dict) -> dict:
-        """The finished case cid's row (data: its summary, or its error record), appended."""
+    def add(self, cid: str, status: str, record: dict) -> dict:
+        """The finished case cid's row appended; record: its results.csv values (as `csv_values`
+        gives them: `run.run_one` sends them) and its error if it failed."""
         t = time.perf_counter()
-        row = case_row(self.cases[cid], self.axes, status, data)
+        values = {k: record.get(k) for k in CSV_COLUMNS}
+        row = case_row(self.cases[cid], self.axes, status, values, record.get("error", ""))
         self.rows[self.index[cid]] = row
         _append(self.path, _csv_lines(self.header, [row], header=False).encode())
         self.seconds += time.perf_counter() - t
@@ -330,8 +343,13 @@ def _csv_lines(columns: list[str], rows: list[dict], header: bool) -> str:
     writer = csv.DictWriter(buf, fieldnames=columns)
     if header:
         writer.writeheader()
-    writer.writerows(finite_or_none(rows))
+    # the values are scalars (`csv_values`): made finite as `write_csv_atomic` makes them
+    writer.writerows({k: _finite(v) for k, v in row.items()} for row in rows)
     return buf.getvalue()
+
+
+def _finite(value):
+    return None if isinstance(value, float) and not math.isfinite(value) else value
 
 
 def _append(path: Path, data: bytes) -> None:
