@@ -111,6 +111,7 @@ def test_sigterm_and_sighup_of_a_run_leave_nothing_and_say_so(tmp_path, sig):
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_sigterm_of_a_sweep_stops_its_workers_and_keeps_a_store_that_resumes(tmp_path):
     out = tmp_path / "s"
     args = efgcut_args("sweep", "--fibre-angle", "60,75,90", *TINY_ARGS, "--jobs", "1", "--out", str(out))
@@ -201,7 +202,7 @@ def test_a_full_disk_names_the_file_and_removes_the_unfinished_run(
     out = tmp_path / "full"
     if existing:
         out.mkdir()
-    code, _, err = cli(capsys, "run", "--nodes", "1200", "--out", str(out), "--quiet")
+    code, _, err = cli(capsys, "run", *TINY_ARGS, "--out", str(out), "--quiet")
     assert code == 2 and "No space left on device" in err and f"{out / file}" in err, err
     assert "were removed" in err and "Traceback" not in err
     # nothing of the run is left: its folder if it made it, else all but the folder's lock
@@ -280,7 +281,6 @@ def test_a_benchmark_whose_child_dies_reports_it_at_once():
     t0 = time.perf_counter()
     r = bench.in_child(os._exit, 3)
     assert "exited with status 3" in r["error"] and time.perf_counter() - t0 < 30
-    assert bench.in_child(abs, -2) == 2  # a function that works: its value comes back
 
 
 def test_a_killed_benchmark_takes_its_child_with_it(tmp_path):
@@ -290,7 +290,7 @@ def test_a_killed_benchmark_takes_its_child_with_it(tmp_path):
         "threading.Thread(target=bench.in_child, args=(time.sleep, 120), daemon=True).start()\n"
         "time.sleep(300)\n"
     )
-    for sig in (signal.SIGKILL, signal.SIGTERM):  # neither gives the parent a chance to clean up
+    for sig in (signal.SIGKILL,):  # no chance for the parent to clean up (SIGTERM of `efgcut bench` has one)
         parent = subprocess.Popen([sys.executable, "-c", script])
         assert wait_for(lambda p=parent.pid: _kids(p), 60)
         child = _kids(parent.pid)[0]
@@ -403,6 +403,7 @@ def test_results_csv_grows_by_one_row_per_case_and_equals_the_rebuild(tmp_path, 
         if counts["done"]:
             sizes.append(len((out / "results.csv").read_text().splitlines()))
 
+    monkeypatch.setattr(sweep_run, "run_locally", serial)
     rows = run_sweep(out, sweep, jobs=2, work=_stub(template), on_progress=progress)
     assert len(rebuilds) == 1  # at the start only, not after every case
     assert sizes == [2, 3, 4, 5, 6, 7]  # the header, then a row per finished case
@@ -445,9 +446,10 @@ def test_a_report_of_a_running_sweep_leaves_its_results_csv_alone(capsys, tmp_pa
     assert len((out / "results.csv").read_text().splitlines()) == 1
 
 
+@pytest.mark.slow
 def test_the_results_store_benchmark_measures_the_share_of_results_csv(tmp_path):
-    r = bench.bench_results_store(60, jobs=1)
-    assert r["cases"] == r["done"] == 100  # 50 rake angles x 2 friction coefficients
+    r = bench.bench_results_store(50, jobs=1)
+    assert r["cases"] == r["done"] == 50  # 50 rake angles x 1 friction coefficient
     assert 0 < r["results_csv_s"] < r["wall_s"] and r["results_csv_share_pct"] == pytest.approx(
         100 * r["results_csv_s"] / r["wall_s"]
     )

@@ -336,7 +336,7 @@ def bench_results_store(n_cases: int = 5000, jobs: int = 2) -> dict:
     with tempfile.TemporaryDirectory(prefix="efgcut-bench-store-") as tmp:
         template = (
             run_case(
-                make_case(nodes=1200, max_advance_mm=0.01), Path(tmp) / "template", show_progress=False, vtk=False
+                make_case(nodes=300, max_advance_mm=0.01), Path(tmp) / "template", show_progress=False, vtk=False
             ).folder
             / "summary.json"
         )
