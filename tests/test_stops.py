@@ -453,3 +453,91 @@ def test_the_results_store_benchmark_measures_the_share_of_results_csv(tmp_path)
     assert 0 < r["results_csv_s"] < r["wall_s"] and r["results_csv_share_pct"] == pytest.approx(
         100 * r["results_csv_s"] / r["wall_s"]
     )
+
+
+# --- class 2: a sweep on a Dask cluster ------------------------------------------------------------
+
+SLOW_CASE = {"nodes": 1200, "fibre_angle_deg": 0.0, "max_advance_mm": 0.05}  # a long shear cascade
+
+
+@pytest.fixture
+def threads_cluster():
+    """A cluster of one worker thread in this process (so that a monkeypatch reaches it)."""
+    with LocalCluster(
+        n_workers=1,
+        threads_per_worker=1,
+        processes=False,
+        protocol="tcp",
+        host="127.0.0.1",
+        dashboard_address=None,
+        silence_logs=50,
+    ) as cluster:
+        yield cluster
+
+
+def test_a_cancelled_dask_task_stops_itself_and_leaves_nothing(tmp_path, threads_cluster):
+    from distributed import Client
+
+    out, cases, owner = _store(tmp_path, **{"fibre-angle": "0"})
+    folder = out / "cases" / cases[0]["id"]
+    with Client(threads_cluster.scheduler_address) as client:
+        future = client.submit(run_one, {**cases[0]["settings"], **SLOW_CASE}, str(folder), False, owner, pure=False)
+        assert wait_for(lambda: (folder / "run.log").exists(), 60)
+        client.cancel([future])  # what an interrupted sweep does; Dask itself cannot stop a running task
+        assert wait_for(lambda: ("cancelled", cases[0]["id"]) in events(out), 60)
+    assert wait_for(lambda: not folder.exists(), 10)
+
+
+def test_a_dask_sweep_with_no_worker_stops_in_the_stated_time_keeping_its_cases(capsys, tmp_path, monkeypatch):
+    from efgcut.studies.sweep import cluster
+
+    monkeypatch.setattr(cluster, "CLUSTER_GONE_S", 2.0)
+    out = tmp_path / "s"
+    args = ("sweep", "--fibre-angle", "45,90", *TINY_ARGS, "--out", str(out))
+    with LocalCluster(
+        n_workers=0, processes=False, protocol="tcp", host="127.0.0.1", dashboard_address=None, silence_logs=50
+    ) as empty:
+        t0 = time.perf_counter()
+        code, _, err = cli(capsys, *args, "--scheduler", empty.scheduler_address)
+    assert code == 2 and "no worker for 2 s" in err and "resume" in err and "Traceback" not in err
+    assert time.perf_counter() - t0 < 2.0 + 15
+    assert [r["status"] for r in collect(out)] == ["pending", "pending"]
+
+
+def test_a_dask_sweep_whose_scheduler_goes_away_says_so(capsys, tmp_path, monkeypatch):
+    from efgcut.studies.sweep import cluster
+
+    monkeypatch.setattr(cluster, "CLUSTER_GONE_S", 2.0)
+    out = tmp_path / "s"
+    lost = LocalCluster(
+        n_workers=1, processes=False, protocol="tcp", host="127.0.0.1", dashboard_address=None, silence_logs=50
+    )
+
+    def close_when_started():
+        wait_for(lambda: any(e == "start" for e, _ in events(out)), 60)
+        lost.close()
+
+    closer = threading.Thread(target=close_when_started)
+    closer.start()
+    args = ("sweep", "--fibre-angle", "0", "--nodes", "1200", "--set", "max_advance_mm=0.05", "--out", str(out))
+    code, _, err = cli(capsys, *args, "--scheduler", lost.scheduler_address)
+    closer.join(30)
+    assert code == 2 and "the sweep stopped" in err and "scheduler" in err and "resume" in err
+    assert "Traceback" not in err and "CancelledError" not in err
+
+
+def test_an_interrupted_dask_sweep_leaves_no_task_running(tmp_path, threads_cluster):
+    out = tmp_path / "s"
+    sweep = Sweep(base={**TINY, **SLOW_CASE}, axes={"rake_deg": [0.0, 5.0]})
+    started = []
+
+    def interrupt_once_running(counts):
+        started.append(counts)
+        if wait_for(lambda: any(e == "start" for e, _ in events(out)), 60):
+            raise Interrupted(signal.SIGINT)
+
+    with pytest.raises(Interrupted):
+        run_sweep(out, sweep, scheduler=threads_cluster.scheduler_address, on_progress=interrupt_once_running)
+    assert wait_for(lambda: all(("cancelled", c) in events(out) for e, c in events(out) if e == "start"), 60)
+    assert not [c for e, c in events(out) if e == "done"]
+    assert [r["status"] for r in collect(out)] == ["pending", "pending"]

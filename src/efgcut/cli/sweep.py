@@ -40,6 +40,7 @@ def sweep(
 
     from ..studies import build_sweep, run_sweep
     from ..studies.sweep import check_scheduler_address
+    from ..studies.sweep.cluster import quiet_client_logs
 
     folder = out_path(out)
     axes_text = dict(case_options)
@@ -51,6 +52,7 @@ def sweep(
         raise EfgcutError(f"option --max-cases {max_cases}: must be at least 1")
     if scheduler is not None:
         check_scheduler_address(scheduler)
+        quiet_client_logs()
     definition = build_sweep(study, axes_text, config, max_cases=max_cases)
     for swept, kept in definition.merged():
         say(f"note: {_settings_text(swept)} is the same case as {_settings_text(kept)}: it runs once")

@@ -71,6 +71,21 @@ def _probe(host: str, port: int, timeout_s: float) -> str | None:
     return None
 
 
+def quiet_client_logs() -> None:
+    """The Dask client's own log of a lost connection (tracebacks on stderr) silenced: the sweep
+    says what happened, once, as a message (for the command line; a script keeps Dask's logs)."""
+    import logging
+
+    for name in (
+        "distributed.client",
+        "distributed.comm",
+        "distributed.core",
+        "distributed.utils",
+        "distributed.batched",
+    ):
+        logging.getLogger(name).setLevel(logging.CRITICAL)
+
+
 def connect(scheduler: str, timeout_s: float = 5.0):
     try:
         from distributed import Client
@@ -126,7 +141,7 @@ def run_on_cluster(
     ClusterGone when the cluster has had no live worker, or the client no scheduler, for
     CLUSTER_GONE_S; an interrupted or stopped sweep cancels every future it submitted (the tasks
     themselves notice it within an increment: `run.run_one`)."""
-    slots = max(1, sum(client.nthreads().values()))
+    slots = max(1, sum(client.nthreads(callback_timeout=CLUSTER_POLL_S * 5).values()))
     futures = []
     try:
         futures = [
@@ -141,6 +156,8 @@ def run_on_cluster(
 
 
 def _collect(client, futures: list, on_done) -> None:
+    from concurrent.futures import CancelledError
+
     from distributed import wait
 
     pending, seen = set(futures), time.monotonic()
@@ -149,6 +166,11 @@ def _collect(client, futures: list, on_done) -> None:
             done, pending = wait(pending, timeout=CLUSTER_POLL_S, return_when="FIRST_COMPLETED")
         except TimeoutError:
             done = set()
+        except CancelledError:  # FuturesCancelledError: the client lost its scheduler
+            raise ClusterGone(
+                f"the connection to the Dask scheduler {client.scheduler.address} was lost (it stopped, "
+                "or the network failed)"
+            ) from None
         for fut in done:
             on_done(_record(client, fut))
         problem = _cluster_problem(client)
@@ -175,7 +197,7 @@ def _record(client, fut) -> dict:
     if fut.status == "finished":
         return fut.result()
     if fut.status == "cancelled":
-        raise ClusterGone("the Dask scheduler dropped the sweep's cases (it stopped, or lost the connection)")
+        raise ClusterGone("the Dask scheduler dropped the sweep's cases (it stopped, or the connection was lost)")
     try:
         fut.result()
     except Exception as err:
