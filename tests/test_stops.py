@@ -463,16 +463,23 @@ SLOW_CASE = {"nodes": 1200, "fibre_angle_deg": 0.0, "max_advance_mm": 0.05}  # a
 @pytest.fixture
 def threads_cluster():
     """A cluster of one worker thread in this process (so that a monkeypatch reaches it)."""
-    with LocalCluster(
-        n_workers=1,
+    with _local_cluster(1) as cluster:
+        yield cluster
+
+
+def _local_cluster(workers: int):
+    """A Dask cluster of worker threads in this process, reached over TCP as a real one."""
+    from distributed import LocalCluster
+
+    return LocalCluster(
+        n_workers=workers,
         threads_per_worker=1,
         processes=False,
         protocol="tcp",
         host="127.0.0.1",
         dashboard_address=None,
         silence_logs=50,
-    ) as cluster:
-        yield cluster
+    )
 
 
 def test_a_cancelled_dask_task_stops_itself_and_leaves_nothing(tmp_path, threads_cluster):
@@ -494,9 +501,7 @@ def test_a_dask_sweep_with_no_worker_stops_in_the_stated_time_keeping_its_cases(
     monkeypatch.setattr(cluster, "CLUSTER_GONE_S", 2.0)
     out = tmp_path / "s"
     args = ("sweep", "--fibre-angle", "45,90", *TINY_ARGS, "--out", str(out))
-    with LocalCluster(
-        n_workers=0, processes=False, protocol="tcp", host="127.0.0.1", dashboard_address=None, silence_logs=50
-    ) as empty:
+    with _local_cluster(0) as empty:
         t0 = time.perf_counter()
         code, _, err = cli(capsys, *args, "--scheduler", empty.scheduler_address)
     assert code == 2 and "no worker for 2 s" in err and "resume" in err and "Traceback" not in err
@@ -509,9 +514,7 @@ def test_a_dask_sweep_whose_scheduler_goes_away_says_so(capsys, tmp_path, monkey
 
     monkeypatch.setattr(cluster, "CLUSTER_GONE_S", 2.0)
     out = tmp_path / "s"
-    lost = LocalCluster(
-        n_workers=1, processes=False, protocol="tcp", host="127.0.0.1", dashboard_address=None, silence_logs=50
-    )
+    lost = _local_cluster(1)
 
     def close_when_started():
         wait_for(lambda: any(e == "start" for e, _ in events(out)), 60)
