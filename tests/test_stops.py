@@ -544,3 +544,51 @@ def test_an_interrupted_dask_sweep_leaves_no_task_running(tmp_path, threads_clus
     assert wait_for(lambda: all(("cancelled", c) in events(out) for e, c in events(out) if e == "start"), 60)
     assert not [c for e, c in events(out) if e == "done"]
     assert [r["status"] for r in collect(out)] == ["pending", "pending"]
+
+
+@pytest.mark.slow
+def test_a_dask_sweep_killed_and_interrupted_resumes_each_case_once_in_its_own_folder(tmp_path):
+    """Scheduler and workers as on a cluster (processes of their own, the workers in another
+    working directory); the sweep's client killed with kill -9, then interrupted with Ctrl-C, then
+    resumed: the tasks of the killed client stop themselves, every case finishes exactly once, in
+    the folder the relative --out names from the client's directory."""
+    port = 18700 + os.getpid() % 1000
+    address = f"tcp://127.0.0.1:{port}"
+    elsewhere = tmp_path / "workers"
+    elsewhere.mkdir()
+    scheduler = subprocess.Popen(
+        [sys.executable, "-m", "distributed.cli.dask_scheduler", "--host", "127.0.0.1", "--port", str(port)]
+        + ["--no-dashboard"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    workers = subprocess.Popen(
+        [sys.executable, "-m", "distributed.cli.dask_worker", address, "--nthreads", "1", "--nworkers", "2"]
+        + ["--no-dashboard"],
+        cwd=elsewhere,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    try:
+        args = efgcut_args(
+            "sweep", "--fibre-angle", "0,15,90", "--nodes", "1200", "--out", "rel", "--scheduler", address
+        )
+        out = tmp_path / "rel"
+        for stop in (signal.SIGKILL, signal.SIGINT):
+            client = subprocess.Popen(args, cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+            assert wait_for(lambda: any(e == "start" for e, _ in events(out)), 120)
+            client.send_signal(stop)
+            err = client.communicate(timeout=60)[1]
+            assert "Traceback" not in err
+            started = [c for e, c in events(out) if e == "start"]
+            finished = lambda s=started: [c for e, c in events(out) if e in ("cancelled", "done")]  # noqa: E731
+            assert wait_for(lambda s=started, f=finished: len(f()) >= len(s), 60), "a task outlived its sweep"
+        res = subprocess.run(args, cwd=tmp_path, capture_output=True, text=True, timeout=300)
+        assert res.returncode == 0 and "3 of 3 cases done" in res.stdout, res.stderr
+        done = [c for e, c in events(out) if e == "done"]
+        assert len(done) == len(set(done)) == 3
+        assert not list(out.rglob("error.json")) and not (elsewhere / "rel").exists()
+    finally:
+        for proc in (workers, scheduler):
+            proc.terminate()
+            proc.wait(timeout=30)
