@@ -255,9 +255,11 @@ def test_an_append_cut_short_is_taken_back(tmp_path, monkeypatch):
     path.write_bytes(b"a,b\r\n1,2\r\n")
     real_write = os.write
     monkeypatch.setattr(store.os, "write", lambda fd, data: real_write(fd, data[:3]))
+    fd = os.open(path, os.O_WRONLY | os.O_APPEND)
     with pytest.raises(OSError) as err:
-        store._append(path, b"3,4444\r\n")
-    assert err.value.errno == errno.ENOSPC and err.value.filename == str(path)
+        store._append(fd, b"3,4444\r\n")
+    os.close(fd)
+    assert err.value.errno == errno.ENOSPC
     assert path.read_bytes() == b"a,b\r\n1,2\r\n"
 
 

@@ -168,6 +168,7 @@ def run_sweep(
             try:
                 return plan.run(client, on_progress)
             finally:
+                plan.results.close()
                 if timings is not None:
                     timings["results_csv_s"] = plan.results.seconds
     finally:

@@ -298,11 +298,11 @@ class ResultsFile:
       cases finished so far;
     - one row appended as each case finishes: one O_APPEND write of a whole line, which a full
       disk that cuts it short takes back, so a reader or a kill -9 finds whole rows only;
-    - written whole when the sweep ends or stops (atomically, in sweep.json's order, every case
-      not finished as pending): the table a rebuild from the case folders gives.
+    - written whole when the sweep ends (atomically, in sweep.json's order, every case not
+      finished as pending): the table a rebuild from the case folders gives.
 
-    `efgcut report` rebuilds it first (`rebuild_results`), a resume on start. seconds is the time
-    spent on it (what `efgcut bench --results-store` measures)."""
+    `efgcut report` rebuilds it first (`rebuild_results`), a resume on start, a stopped sweep as
+    it stops. seconds is the time spent on it (what `efgcut bench --results-store` measures)."""
 
     def __init__(self, out: Path):
         t = time.perf_counter()
@@ -315,6 +315,8 @@ class ResultsFile:
         self.header = ["case_id", *self.axes, "status", *CSV_COLUMNS, "error"]
         finished = [row for row in self.rows if row["status"] != "pending"]
         write_text_atomic(self.path, _csv_lines(self.header, finished, header=True))
+        with naming(self.path):
+            self._fd: int | None = os.open(self.path, os.O_WRONLY | os.O_APPEND)
         self.seconds = time.perf_counter() - t
 
     def add(self, cid: str, status: str, record: dict) -> dict:
@@ -324,27 +326,36 @@ class ResultsFile:
         values = {k: record.get(k) for k in CSV_COLUMNS}
         row = case_row(self.cases[cid], self.axes, status, values, record.get("error", ""))
         self.rows[self.index[cid]] = row
-        _append(self.path, _csv_lines(self.header, [row], header=False).encode())
+        with naming(self.path):
+            _append(self._fd, _csv_lines(self.header, [row], header=False).encode())
         self.seconds += time.perf_counter() - t
         return row
 
     def write_whole(self) -> None:
+        """The whole table, as `write_results` writes it, from the rows held here."""
         t = time.perf_counter()
-        write_csv_atomic(self.path, self.rows)
+        self.close()
+        text = _csv_lines(self.header, self.rows, header=True) if self.rows else ""
+        write_text_atomic(self.path, text)
         self.seconds += time.perf_counter() - t
+
+    def close(self) -> None:
+        if self._fd is not None:
+            os.close(self._fd)
+            self._fd = None
 
 
 def _csv_lines(columns: list[str], rows: list[dict], header: bool) -> str:
-    """rows as CSV lines of the columns, as `write_csv_atomic` writes them (header: with the header line)."""
+    """rows as CSV lines of the columns, as `write_csv_atomic` writes them (header: with the
+    header line). The values are scalars (`csv_values`), made finite as it makes them."""
     import csv
     import io
 
     buf = io.StringIO()
-    writer = csv.DictWriter(buf, fieldnames=columns)
+    writer = csv.writer(buf)
     if header:
-        writer.writeheader()
-    # the values are scalars (`csv_values`): made finite as `write_csv_atomic` makes them
-    writer.writerows({k: _finite(v) for k, v in row.items()} for row in rows)
+        writer.writerow(columns)
+    writer.writerows([_finite(row.get(k)) for k in columns] for row in rows)
     return buf.getvalue()
 
 
@@ -352,19 +363,14 @@ def _finite(value):
     return None if isinstance(value, float) and not math.isfinite(value) else value
 
 
-def _append(path: Path, data: bytes) -> None:
-    """data at the end of path in one write; a write cut short (a full disk) is taken back, so
-    that the file never ends in a torn row."""
-    with naming(path):
-        fd = os.open(path, os.O_WRONLY | os.O_APPEND)
-        try:
-            size = os.fstat(fd).st_size
-            written = os.write(fd, data)
-            if written != len(data):
-                os.ftruncate(fd, size)
-                raise OSError(errno.ENOSPC, f"{os.strerror(errno.ENOSPC)} (a row was cut short and taken back)")
-        finally:
-            os.close(fd)
+def _append(fd: int, data: bytes) -> None:
+    """data at the end of the file open as fd (O_APPEND) in one write; a write cut short (a full
+    disk) is taken back, so that the file never ends in a torn row."""
+    size = os.fstat(fd).st_size
+    written = os.write(fd, data)
+    if written != len(data):
+        os.ftruncate(fd, size)
+        raise OSError(errno.ENOSPC, f"{os.strerror(errno.ENOSPC)} (a row was cut short and taken back)")
 
 
 def rebuild_results(folder: Path) -> bool:
