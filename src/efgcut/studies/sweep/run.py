@@ -59,8 +59,9 @@ def _run_one(settings: dict, folder: Path, vtk: bool, owner: str | None) -> dict
             return _run_claimed(settings, owned, out, cid, vtk, wanted)
     except Cancelled:
         return {"status": "cancelled"}
-    except OutputError as err:
-        return {"status": "stopped", "error": str(err)}
+    except OutputError as err:  # the run's own message tells a user of `efgcut run` what to do
+        why = os.strerror(err.errno) if err.errno else "it failed"
+        return {"status": "stopped", "error": f"cannot write {err.path}: {why} (the case's unfinished files removed)"}
     except OSError as err:  # the events log or error.json could not be written
         return {"status": "stopped", "error": f"cannot write {err.filename or out}: {err.strerror or err}"}
 
