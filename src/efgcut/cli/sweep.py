@@ -27,7 +27,9 @@ def sweep(
     out: str | None = typer.Option(
         None, "--out", help="Results folder (default ./sweeps/<study>-<hash>; the same command resumes)."
     ),
-    jobs: int | None = typer.Option(None, "--jobs", help="Local worker processes (default: the number of cores)."),
+    jobs: int | None = typer.Option(
+        None, "--jobs", help="Local worker processes (default: the number of cores; at most 1024)."
+    ),
     scheduler: str | None = typer.Option(None, "--scheduler", help="Run on a Dask cluster, e.g. tcp://HOST:8786."),
     max_cases: int = typer.Option(
         10_000, "--max-cases", help="Refuse a sweep of more cases than this (default 10000)."

@@ -5,7 +5,8 @@
                         error.json a failed one
     results.csv         one row per case: rebuilt when a sweep starts, a row appended per finished
                         case, written whole when it ends (`ResultsFile`)
-    events.log          one line per case started, done or failed, with the worker's PID
+    events.log          one line per case started, done, failed or cancelled (its sweep gone),
+                        with the worker's PID
     .lock               held (flock) by the running sweep; names its PID (and each case folder's
                         .lock is held by the worker that runs the case: `runner.claimed_folder`)
 A case without summary.json or error.json is pending, so a rerun of the same command resumes;
