@@ -112,14 +112,15 @@ def test_sigterm_and_sighup_of_a_run_leave_nothing_and_say_so(tmp_path, sig):
 
 
 @pytest.mark.slow
-def test_sigterm_of_a_sweep_stops_its_workers_and_keeps_a_store_that_resumes(tmp_path):
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGHUP])
+def test_sigterm_of_a_sweep_stops_its_workers_and_keeps_a_store_that_resumes(tmp_path, sig):
     out = tmp_path / "s"
     args = efgcut_args("sweep", "--fibre-angle", "60,75,90", *TINY_ARGS, "--jobs", "1", "--out", str(out))
     proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     assert wait_for(lambda: any(e == "start" for e, _ in events(out)), 120, step=0.02)
-    proc.send_signal(signal.SIGTERM)
+    proc.send_signal(sig)
     err = proc.communicate(timeout=60)[1]
-    assert proc.returncode == 128 + signal.SIGTERM and "resume" in err and "Traceback" not in err
+    assert proc.returncode == 128 + sig and "resume" in err and "Traceback" not in err
     assert (out / "results.csv").read_text() == rebuilt(out)
     res = subprocess.run(args, capture_output=True, text=True, timeout=300)
     assert res.returncode == 0, res.stderr
