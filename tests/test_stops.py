@@ -591,6 +591,18 @@ def test_a_dask_sweep_killed_and_interrupted_resumes_each_case_once_in_its_own_f
         done = [c for e, c in events(out) if e == "done"]
         assert len(done) == len(set(done)) == 3
         assert not list(out.rglob("error.json")) and not (elsewhere / "rel").exists()
+        # the scheduler killed under a running sweep: a message, none of the client's tracebacks
+        client = subprocess.Popen(
+            [*args[:-4], "--out", "other", "--scheduler", address],
+            cwd=tmp_path,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        assert wait_for(lambda: any(e == "start" for e, _ in events(tmp_path / "other")), 120)
+        scheduler.kill()
+        err = client.communicate(timeout=120)[1]
+        assert client.returncode == 2 and "scheduler" in err and "resume" in err and "Traceback" not in err, err
     finally:
         for proc in (workers, scheduler):
             proc.terminate()

@@ -76,6 +76,8 @@ def quiet_client_logs() -> None:
     says what happened, once, as a message (for the command line; a script keeps Dask's logs)."""
     import logging
 
+    import distributed  # noqa: F401 - configures its loggers on import: set them after that
+
     for name in (
         "distributed.client",
         "distributed.comm",
