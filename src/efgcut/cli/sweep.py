@@ -27,7 +27,9 @@ def sweep(
     out: str | None = typer.Option(
         None, "--out", help="Results folder (default ./sweeps/<study>-<hash>; the same command resumes)."
     ),
-    jobs: int | None = typer.Option(None, "--jobs", help="Local worker processes (default: the number of cores)."),
+    jobs: int | None = typer.Option(
+        None, "--jobs", help="Local worker processes (default: the number of cores; at most 1024)."
+    ),
     scheduler: str | None = typer.Option(None, "--scheduler", help="Run on a Dask cluster, e.g. tcp://HOST:8786."),
     max_cases: int = typer.Option(
         10_000, "--max-cases", help="Refuse a sweep of more cases than this (default 10000)."
@@ -40,6 +42,7 @@ def sweep(
 
     from ..studies import build_sweep, run_sweep
     from ..studies.sweep import check_scheduler_address
+    from ..studies.sweep.cluster import quiet_client_logs
 
     folder = out_path(out)
     axes_text = dict(case_options)
@@ -51,6 +54,7 @@ def sweep(
         raise EfgcutError(f"option --max-cases {max_cases}: must be at least 1")
     if scheduler is not None:
         check_scheduler_address(scheduler)
+        quiet_client_logs()
     definition = build_sweep(study, axes_text, config, max_cases=max_cases)
     for swept, kept in definition.merged():
         say(f"note: {_settings_text(swept)} is the same case as {_settings_text(kept)}: it runs once")
@@ -114,7 +118,7 @@ def _print_outcome(rows: list[dict], folder: Path) -> None:
 def report(folder: Path = typer.Argument(..., help="A sweep's results folder.")) -> None:
     """Figures, a Markdown report and a self-contained HTML page from a sweep folder."""
     from ..studies import build_report
-    from ..studies.sweep import check_results_file
+    from ..studies.sweep import check_results_file, rebuild_results
 
     on_interrupt(
         "The sweep's results are kept; its report/ folder may hold some of the new figures beside the old "
@@ -123,6 +127,10 @@ def report(folder: Path = typer.Argument(..., help="A sweep's results folder."))
     note = check_results_file(folder)
     if note:
         say(note)
+    # the cases as their folders hold them (a sweep killed after a case finished has no row of it
+    # yet); a sweep running there now is reported as far as its rows go
+    if not rebuild_results(folder) and (folder / "sweep.json").is_file():
+        say(f"note: a sweep is running in {folder}: the report shows the cases it has finished so far")
     out = build_report(folder)
     say(f"wrote {len(out['figures'])} figure(s), report.md and report.html in {out['folder']}")
     for rake, lines in out["tables"]:

@@ -3,16 +3,21 @@
     sweep.json          the sweep's definition and its cases (written once, atomically)
     cases/<id>/         one run's files; summary.json (written last) marks a finished case,
                         error.json a failed one
-    results.csv         one row per case, rebuilt atomically after every finished case
-    events.log          one line per case started, done or failed, with the worker's PID
-    .lock               held (flock) by the running sweep; names its PID
+    results.csv         one row per case: rebuilt when a sweep starts, a row appended per finished
+                        case, written whole when it ends (`ResultsFile`)
+    events.log          one line per case started, done, failed or cancelled (its sweep gone),
+                        with the worker's PID
+    .lock               held (flock) by the running sweep; names its PID (and each case folder's
+                        .lock is held by the worker that runs the case: `runner.claimed_folder`)
 A case without summary.json or error.json is pending, so a rerun of the same command resumes;
 a folder holding a different sweep, or in use by a live sweep, is refused.
 """
 
 from __future__ import annotations
 
+import errno
 import json
+import math
 import os
 import shutil
 import time
@@ -22,7 +27,7 @@ from pathlib import Path
 from ..._version import __version__
 from ...cutting.results import CSV_COLUMNS, NUMBER_COLUMNS, csv_values
 from ...errors import FolderError
-from ...io.atomic import is_temporary, write_csv_atomic, write_json_atomic
+from ...io.atomic import is_temporary, naming, write_csv_atomic, write_json_atomic, write_text_atomic
 from ...io.folder import LOCK_FILE, exclusive_lock
 from ...runner import SWEEP_FILE
 from ..grid import Sweep, case_id
@@ -130,33 +135,45 @@ def sweep_lock(out: Path):
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise FolderError(f"--out {out}: is a file, not a folder. Fix: name a new folder")
-    created = not out.exists()
     new_lock = not (out / LOCK_FILE).exists()
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as err:
-        raise FolderError(
-            f"--out {out}: cannot be created or written ({err.strerror}). Fix: name a folder you can write to"
-        ) from None
+    created = False
+
+    class Busy(FolderError):
+        pass
 
     def busy(holder: str) -> FolderError:
-        return FolderError(
+        return Busy(
             f"--out {out} is in use by a running sweep ({holder}). Fix: wait for it to finish, "
             "or stop it (its finished cases are kept) and repeat the command"
         )
 
-    with exclusive_lock(out, busy):
+    try:
+        # the folder is created inside the clean-up below: a signal between its creation and the
+        # sweep's definition (SIGTERM early in a sweep) leaves no folder holding only a lock
         try:
+            out.parent.mkdir(parents=True, exist_ok=True)
+            out.mkdir()
+            created = True
+        except FileExistsError:
+            pass
+        except OSError as err:
+            raise FolderError(
+                f"--out {out}: cannot be created or written ({err.strerror}). Fix: name a folder you can write to"
+            ) from None
+        with exclusive_lock(out, busy):
             yield
-        except BaseException:
-            # a sweep that stopped before writing its definition leaves nothing behind: not its
-            # folder, nor its lock file in a folder that was refused
-            if not (out / SWEEP_FILE).exists():
-                if created:
-                    shutil.rmtree(out, ignore_errors=True)
-                elif new_lock:
-                    (out / LOCK_FILE).unlink(missing_ok=True)
-            raise
+    except Busy as err:
+        # another sweep holds the folder: nothing of it is touched
+        raise FolderError(str(err)) from None
+    except BaseException:
+        # a sweep that stopped before writing its definition leaves nothing behind: not its
+        # folder, nor its lock file in a folder that was refused
+        if not (out / SWEEP_FILE).exists():
+            if created:
+                shutil.rmtree(out, ignore_errors=True)
+            elif new_lock:
+                (out / LOCK_FILE).unlink(missing_ok=True)
+        raise
 
 
 def event(out: Path, text: str) -> None:
@@ -185,20 +202,36 @@ def collect(out: Path) -> list[dict]:
     meta = read_sweep_file(out)
     axes = list(meta["definition"]["axes"])
     rows = []
+    started = _case_folders(out)  # a case never started has no folder: nothing to look for in it
     for case in meta["cases"]:
-        row = {"case_id": case["id"], **{k: case["settings"].get(k) for k in axes}}
-        folder = out / "cases" / case["id"]
-        status = case_status(out, case["id"])
-        data = (
-            _read_json(folder / ("summary.json" if status == "done" else "error.json")) if status != "pending" else {}
-        )
+        status = case_status(out, case["id"]) if case["id"] in started else "pending"
+        data = {}
+        if status != "pending":
+            data = _read_json(out / "cases" / case["id"] / ("summary.json" if status == "done" else "error.json"))
         if not isinstance(data, dict):  # damaged since: no result
             status, data = "pending", {}
-        row["status"] = status
-        row.update(csv_values(data))
-        row["error"] = data.get("error", "")
-        rows.append(row)
+        rows.append(case_row(case, axes, status, csv_values(data) if data else dict(_NO_VALUES), data.get("error", "")))
     return rows
+
+
+_NO_VALUES = csv_values({})
+
+
+def _case_folders(out: Path) -> set[str]:
+    try:
+        return set(os.listdir(Path(out) / "cases"))
+    except FileNotFoundError:
+        return set()
+
+
+def case_row(case: dict, axes: list[str], status: str, values: dict, error: str) -> dict:
+    """results.csv's row of a case ({'id', 'settings'}): its swept settings, its status, its
+    results (values: `csv_values` of its summary.json, or of error.json if it failed) and error."""
+    row = {"case_id": case["id"], **{k: case["settings"].get(k) for k in axes}}
+    row["status"] = status
+    row.update(values)
+    row["error"] = error
+    return row
 
 
 def write_results(out: Path) -> list[dict]:
@@ -258,3 +291,104 @@ def _csv_problem(path: Path) -> str | None:
                 except ValueError:
                     return f"line {number}: {key} {value!r} is not a number"
     return None
+
+
+class ResultsFile:
+    """results.csv while a sweep runs, in time linear in its cases (a rebuild from every case's
+    summary after each finished case made it quadratic: 0.28 s per rebuild at 3,000 cases):
+
+    - rebuilt from the case folders (`collect`) when the sweep starts or resumes, listing the
+      cases finished so far;
+    - one row appended as each case finishes: one O_APPEND write of a whole line, which a full
+      disk that cuts it short takes back, so a reader or a kill -9 finds whole rows only;
+    - written whole when the sweep ends (atomically, in sweep.json's order, every case not
+      finished as pending): the table a rebuild from the case folders gives.
+
+    `efgcut report` rebuilds it first (`rebuild_results`), a resume on start, a stopped sweep as
+    it stops. seconds is the time spent on it (what `efgcut bench --results-store` measures)."""
+
+    def __init__(self, out: Path):
+        t = time.perf_counter()
+        self.path = Path(out) / "results.csv"
+        meta = read_sweep_file(out)
+        self.axes = list(meta["definition"]["axes"])
+        self.cases = {c["id"]: c for c in meta["cases"]}
+        self.rows = collect(out)
+        self.index = {row["case_id"]: i for i, row in enumerate(self.rows)}
+        self.header = ["case_id", *self.axes, "status", *CSV_COLUMNS, "error"]
+        finished = [row for row in self.rows if row["status"] != "pending"]
+        write_text_atomic(self.path, _csv_lines(self.header, finished, header=True))
+        with naming(self.path):
+            self._fd: int | None = os.open(self.path, os.O_WRONLY | os.O_APPEND)
+        self.seconds = time.perf_counter() - t
+
+    def add(self, cid: str, status: str, record: dict) -> dict:
+        """The finished case cid's row appended; record: its results.csv values (as `csv_values`
+        gives them: `run.run_one` sends them) and its error if it failed."""
+        t = time.perf_counter()
+        values = {k: record.get(k) for k in CSV_COLUMNS}
+        row = case_row(self.cases[cid], self.axes, status, values, record.get("error", ""))
+        self.rows[self.index[cid]] = row
+        with naming(self.path):
+            _append(self._fd, _csv_lines(self.header, [row], header=False).encode())
+        self.seconds += time.perf_counter() - t
+        return row
+
+    def write_whole(self) -> None:
+        """The whole table, as `write_results` writes it, from the rows held here."""
+        t = time.perf_counter()
+        self.close()
+        text = _csv_lines(self.header, self.rows, header=True) if self.rows else ""
+        write_text_atomic(self.path, text)
+        self.seconds += time.perf_counter() - t
+
+    def close(self) -> None:
+        if self._fd is not None:
+            os.close(self._fd)
+            self._fd = None
+
+
+def _csv_lines(columns: list[str], rows: list[dict], header: bool) -> str:
+    """rows as CSV lines of the columns, as `write_csv_atomic` writes them (header: with the
+    header line). The values are scalars (`csv_values`), made finite as it makes them."""
+    import csv
+    import io
+
+    buf = io.StringIO()
+    writer = csv.writer(buf)
+    if header:
+        writer.writerow(columns)
+    writer.writerows([_finite(row.get(k)) for k in columns] for row in rows)
+    return buf.getvalue()
+
+
+def _finite(value):
+    return None if isinstance(value, float) and not math.isfinite(value) else value
+
+
+def _append(fd: int, data: bytes) -> None:
+    """data at the end of the file open as fd (O_APPEND) in one write; a write cut short (a full
+    disk) is taken back, so that the file never ends in a torn row."""
+    size = os.fstat(fd).st_size
+    written = os.write(fd, data)
+    if written != len(data):
+        os.ftruncate(fd, size)
+        raise OSError(errno.ENOSPC, f"{os.strerror(errno.ENOSPC)} (a row was cut short and taken back)")
+
+
+def rebuild_results(folder: Path) -> bool:
+    """results.csv rebuilt from the case folders (before a report), unless a sweep runs there
+    now: it appends to the file as its cases finish. Returns whether it was rebuilt."""
+    folder = Path(folder)
+    if not (folder / SWEEP_FILE).is_file():
+        return False
+
+    class Running(Exception):
+        pass
+
+    try:
+        with exclusive_lock(folder, Running):
+            write_results(folder)
+    except Running:
+        return False
+    return True
