@@ -126,6 +126,7 @@ def test_report_from_a_small_results_folder(tmp_path):
 
 
 CHIP_SUMMARY = {
+    "inputs": {},  # a summary.json always has its settings: one without them is no result
     "cutting_force": 80.0,
     "thrust_force": 9.0,
     "peak_cutting_force": 85.0,

@@ -204,8 +204,9 @@ add_result_attributes(SavedRun, lambda run, f: f.from_summary(run.summary))
 
 def load_run(folder: str | Path) -> SavedRun:
     """Read a finished run's summary.json and history.csv. A folder without summary.json holds no
-    finished run (summary.json is written last), which raises EfgcutError."""
-    import pandas as pd
+    finished run (summary.json is written last); a damaged summary.json or history.csv (torn, not
+    UTF-8, not JSON or CSV, not of the shape efgcut writes) is named: both raise EfgcutError."""
+    from .cutting.results import summary_problem
 
     folder = Path(folder)
     path = folder / "summary.json"
@@ -214,10 +215,53 @@ def load_run(folder: str | Path) -> SavedRun:
             f"{folder} holds no finished run (no summary.json): run `efgcut run --out {folder}` "
             "or result.save(folder) first"
         )
-    summary = json.loads(path.read_text())
-    history_path = folder / "history.csv"
-    history = pd.read_csv(history_path) if history_path.exists() and history_path.stat().st_size else pd.DataFrame()
-    return SavedRun(folder=folder, summary=summary, history=history)
+    try:
+        summary = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError) as err:
+        raise _damaged(path, _reason(err)) from None
+    problem = summary_problem(summary)
+    if problem:
+        raise _damaged(path, problem)
+    return SavedRun(folder=folder, summary=summary, history=_read_history(folder / "history.csv"))
+
+
+#: The columns of history.csv that every run writes and a reader relies on.
+HISTORY_KEY_COLUMNS = ("advance_mm", "Fc_N_per_mm", "Ft_N_per_mm")
+
+
+def _read_history(path: Path) -> pd.DataFrame:
+    import pandas as pd
+
+    if not path.exists() or not path.stat().st_size:
+        return pd.DataFrame()
+    try:
+        history = pd.read_csv(path, encoding="utf-8")
+    except (OSError, UnicodeDecodeError, ValueError, pd.errors.ParserError, pd.errors.EmptyDataError) as err:
+        raise _damaged(path, _reason(err)) from None
+    missing = [c for c in HISTORY_KEY_COLUMNS if c not in history.columns]
+    if missing:
+        raise _damaged(path, f"it has no column {', '.join(missing)}")
+    wrong = [c for c in HISTORY_KEY_COLUMNS if not pd.api.types.is_numeric_dtype(history[c])]
+    if wrong:
+        raise _damaged(path, f"its column {wrong[0]} holds values that are not numbers")
+    return history
+
+
+def _reason(err: Exception) -> str:
+    if isinstance(err, UnicodeDecodeError):
+        return f"it is not UTF-8 text (byte {err.start})"
+    if isinstance(err, json.JSONDecodeError):
+        return f"it is not complete JSON ({err.msg} at line {err.lineno})"
+    if isinstance(err, OSError):
+        return f"it cannot be read ({err.strerror or err})"
+    return f"it does not parse ({str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__})"
+
+
+def _damaged(path: Path, problem: str) -> EfgcutError:
+    return EfgcutError(
+        f"{path}: {problem}, so it is no run's result. Fix: run the case again into a new folder "
+        "(or restore the file from a copy)"
+    )
 
 
 def load_sweep(folder: str | Path) -> pd.DataFrame:
@@ -227,24 +271,26 @@ def load_sweep(folder: str | Path) -> pd.DataFrame:
     tool_advance_at_chip (mm), n_nodes, n_increments, wall_time_s, the chips cut (n_chips), the mean
     and RMS forces after the first chip (mean_cutting_force, mean_thrust_force, rms_cutting_force,
     rms_thrust_force: NaN when fewer than two chips were cut), stop_reason and any error message:
-    the result columns of docs/results.md. Rows are sorted by the swept settings."""
+    the result columns of docs/results.md. Rows are sorted by the swept settings. A damaged
+    results.csv or sweep.json raises EfgcutError naming it (`efgcut report FOLDER` rebuilds a
+    damaged results.csv from the case folders)."""
     import pandas as pd
+
+    from .studies.sweep import check_results_table, read_sweep_file
 
     folder = Path(folder)
     path = folder / "results.csv"
     if not path.exists():
         raise EfgcutError(f"{folder} holds no results.csv: run `efgcut sweep --out {folder}` first")
-    frame = pd.read_csv(path, keep_default_na=False, na_values=[""])
-    axes = _sweep_axes(folder)
+    problem = check_results_table(path, every_column=False)
+    if problem:
+        raise EfgcutError(
+            f"{path}: {problem}. Fix: `efgcut report {folder}` rebuilds it from the case folders, or rerun the "
+            "sweep's command"
+        )
+    frame = pd.read_csv(path, keep_default_na=False, na_values=[""], encoding="utf-8")
+    axes = list(read_sweep_file(folder)["definition"]["axes"]) if (folder / "sweep.json").exists() else []
     by = [a for a in axes if a in frame.columns]
     if by:
         frame = frame.sort_values(by, kind="stable", ignore_index=True)
     return frame
-
-
-def _sweep_axes(folder: Path) -> list[str]:
-    """The swept settings in the order the sweep defines them ([] if sweep.json is missing)."""
-    path = folder / "sweep.json"
-    if not path.exists():
-        return []
-    return list(json.loads(path.read_text())["definition"]["axes"])

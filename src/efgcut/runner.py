@@ -28,7 +28,7 @@ from .cutting.config import LIMIT_SETTINGS, CuttingCase
 from .cutting.model import build_model
 from .cutting.simulation import SimulationResult, simulate
 from .errors import FolderError, SolverError
-from .io.folder import OwnedFolder, exclusive_lock, foreign_names
+from .io.folder import RECORD_FILE, OwnedFolder, check_folder_path, exclusive_lock, foreign_names, record_problem
 from .io.results import log_footer, log_header, write_run
 
 
@@ -49,7 +49,8 @@ SWEEP_FILE = "sweep.json"
 
 def sweep_folder_above(folder: Path) -> Path | None:
     """The sweep folder that holds folder (itself or a parent), or None."""
-    for parent in (folder, *Path(folder).resolve().parents):
+    # realpath, not Path.resolve: a link that loops is named by check_folder_path, not a RuntimeError
+    for parent in (folder, *Path(os.path.realpath(folder)).parents):
         if (parent / SWEEP_FILE).is_file():
             return parent
     return None
@@ -58,6 +59,7 @@ def sweep_folder_above(folder: Path) -> Path | None:
 def check_own_run_folder(folder: Path, option: str = "--out") -> None:
     """check_run_folder for a run of its own (`efgcut run`, `CuttingResult.save`), which may not
     write among a sweep's case folders either."""
+    check_folder_path(Path(folder), option)
     root = sweep_folder_above(Path(folder))
     if root is not None:
         raise FolderError(
@@ -72,12 +74,20 @@ def check_run_folder(folder: Path, option: str = "--out") -> None:
     holding anything efgcut did not record there as its own (`efgcut.io.folder`), or one that
     cannot be created or written."""
     folder = Path(folder)
+    check_folder_path(folder, option)
     if folder.exists() and not folder.is_dir():
         raise FolderError(f"{option} {folder}: is a file, not a folder. Fix: name a new folder")
     if (folder / "summary.json").exists():
         raise FolderError(f"{option} {folder}: holds a finished run already. Fix: choose another folder or remove it")
     if folder.is_dir():
         other = foreign_names(folder)
+        damaged = record_problem(folder)
+        if other and damaged:
+            raise FolderError(
+                f"{option} {folder}: its record of the files efgcut wrote there ({RECORD_FILE}) is damaged "
+                f"({damaged}), so efgcut cannot tell its own files from others and deletes none. Fix: name a new "
+                "folder, or empty this one yourself"
+            )
         if other:
             shown = ", ".join(other[:5]) + (" ..." if len(other) > 5 else "")
             raise FolderError(

@@ -25,6 +25,14 @@ Every setting of a cutting case: its TOML key (also `efgcut run --set KEY=VALUE`
 NaN or inf is refused with a message naming the setting. The limits ({limits}) bound the estimate of
 memory and time made before a case is built; they do not change its result.
 
+Where a setting comes from, in `efgcut run`, `sweep` and `settings` alike: within one place (the
+command line, or one TOML file) a setting is given once, so the same setting at the top level and
+under `[case]`, twice in `[sweep]` (by its name and an alias such as `rake`), both fixed and in
+`[sweep]`, or as `--rake` and `--set rake_deg`, is an error that names both; between places the
+later one wins, with a note: the command line over the `--config` file over a `--study`, over the
+defaults. A TOML value must be a number or a name (a list of them for a table setting): true/false,
+dates and inline tables are refused naming the file, line and key.
+
 Generated from `efgcut.cutting.config.CuttingCase` by `efgcut settings --write docs/settings.md`;
 a test checks that this file is up to date.
 

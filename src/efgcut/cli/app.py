@@ -9,7 +9,7 @@ import sys
 import typer
 
 from ..errors import EfgcutError, Interrupted
-from .output import error, kept_on_interrupt, reset_interrupt_note
+from .output import CLOSED_OUTPUT_STATUS, error, guarded_streams, kept_on_interrupt, reset_interrupt_note
 from .run import run
 from .settings import settings, version
 from .sweep import report, sweep
@@ -31,26 +31,40 @@ def _interrupt(signum, frame):
 
 
 def main() -> None:
+    """Run the command line: an expected failure is a message and exit status 2, an interrupt
+    130, a standard output closed before the end (`| head -1`) CLOSED_OUTPUT_STATUS once the
+    command has finished its work; never a traceback."""
     previous = signal.signal(signal.SIGINT, _interrupt)
     reset_interrupt_note()
     try:
+        with guarded_streams() as stdout:
+            code = _run()
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    sys.exit(CLOSED_OUTPUT_STATUS if stdout.reader_gone and code == 0 else code)
+
+
+def _run() -> int:
+    """The command's exit status."""
+    try:
         app()
+    except SystemExit as stop:
+        return stop.code if isinstance(stop.code, int) else (0 if stop.code is None else 1)
     except EfgcutError as err:
         error(str(err))
-        sys.exit(2)
+        return 2
     except (Interrupted, KeyboardInterrupt):
         error(f"interrupted. {kept_on_interrupt()}")
-        sys.exit(130)
+        return 130
     except MemoryError:
         error(
             "out of memory. Fix: use fewer nodes or a lower quadrature_order, or lower max_memory_mb so that "
             "such a case is refused before it starts"
         )
-        sys.exit(2)
+        return 2
     except OSError as err:
         # a disk or permission problem met while writing results: name the path, not a traceback
         where = f" {err.filename}" if err.filename else ""
         error(f"cannot use{where}: {err.strerror or err}. Fix: check the path, its permissions and the free disk space")
-        sys.exit(2)
-    finally:
-        signal.signal(signal.SIGINT, previous)
+        return 2
+    return 0

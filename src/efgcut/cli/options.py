@@ -14,6 +14,8 @@ from rich.markup import escape
 
 from ..cutting.config import OPTION_NAMES, CuttingCase, allowed_range, choices
 from ..errors import EfgcutError, FolderError
+from ..io.atomic import write_target
+from ..io.folder import check_folder_path
 
 # --- options of the case settings, derived from CuttingCase ---------------------------------
 
@@ -84,6 +86,7 @@ def out_path(text: str | None, option: str = "--out") -> Path | None:
         return None
     if not text.strip():
         raise FolderError(f"{option} is empty. Fix: name a folder, e.g. {option} results")
+    check_folder_path(Path(text), option)
     return Path(text)
 
 
@@ -93,6 +96,7 @@ def writable_file(path: Path | None, option: str) -> None:
         return
     if str(path).strip() == "" or path.is_dir():
         raise FolderError(f"{option} {path}: is a folder or empty. Fix: name a file, e.g. {option} out.json")
+    write_target(path, option)  # a FIFO, a device, a stream or a link loop: refused before the work
     parent = path.parent if str(path.parent) else Path(".")
     if not parent.is_dir():
         raise FolderError(f"{option} {path}: the folder {parent} does not exist. Fix: create it or name another file")

@@ -36,7 +36,10 @@ def run(
     from ..runner import check_own_run_folder, default_run_folder, run_case
 
     folder = out_path(out)
-    case = make_case(**run_settings(config, set_ or [], case_options))
+    settings, notes = run_settings(config, set_ or [], case_options)
+    case = make_case(**settings)
+    for note in notes:
+        say(note)
     given = folder is not None
     folder = folder or default_run_folder(case)
     check_own_run_folder(folder)
@@ -45,17 +48,25 @@ def run(
     say(f"results in {folder}")
 
 
-def run_settings(config: Path | None, set_: list[str], case_options: dict) -> dict:
-    """The settings of a run: the --config file, then each --set, then the named options."""
-    from ..cutting.config import load_config, parse_setting
+def run_settings(config: Path | None, set_: list[str], case_options: dict) -> tuple[dict, list[str]]:
+    """The settings of a run and the notes on what the command line replaced: the --config file,
+    then the command line (each --set and the named options), which overrides the file. On the
+    command line, as in the file, each setting is given once (`one_place`)."""
+    from ..cutting.config import OPTION_NAMES, load_config, one_place, parse_setting
 
     settings = load_config(config) if config else {}
+    given = []
     for item in set_:
         key, value = key_value(item, "KEY=VALUE")
-        key, parsed = parse_setting(key, value)
-        settings[key] = parsed
-    settings.update(case_options)
-    return settings
+        given.append((*parse_setting(key, value), f"--set {item}"))
+    given += [(name, value, f"--{OPTION_NAMES[name]} {value}") for name, value in case_options.items()]
+    command_line = one_place(given)
+    notes = [
+        f"note: {how} (command line) replaces {key} = {settings[key]!r} of the config file {config}"
+        for key, _, how in given
+        if key in settings and settings[key] != command_line[key]
+    ]
+    return {**settings, **command_line}, notes
 
 
 def _print_result(case, result, data: dict) -> None:

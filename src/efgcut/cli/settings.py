@@ -32,7 +32,7 @@ def settings(
     from .run import run_settings
 
     given = bool(config or set_)
-    case = make_case(**run_settings(config, set_ or [], {}))  # a bad setting is refused before any output
+    case = make_case(**run_settings(config, set_ or [], {})[0])  # a bad setting is refused before any output
     if write is not None:
         writable_file(write, "--write")
         from ..io.atomic import write_text_atomic

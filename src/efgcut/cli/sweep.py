@@ -38,20 +38,23 @@ def sweep(
     """Run many cases (full factorial over the given lists), in parallel, resumably."""
     import hashlib
 
+    from ..cutting.config import OPTION_NAMES, one_place
     from ..studies import build_sweep, run_sweep
     from ..studies.sweep import check_scheduler_address
 
     folder = out_path(out)
-    axes_text = dict(case_options)
+    given = [(name, text, f"--{OPTION_NAMES[name]} {text}") for name, text in case_options.items()]
     for item in set_ or []:
-        key, values = key_value(item, "KEY=V1,V2")
-        axes_text[key] = values
+        given.append((*key_value(item, "KEY=V1,V2"), f"--set {item}"))
+    axes_text = one_place(given)
     check_jobs(jobs, "use e.g. --jobs 2, or leave it out")
     if max_cases < 1:
         raise EfgcutError(f"option --max-cases {max_cases}: must be at least 1")
     if scheduler is not None:
         check_scheduler_address(scheduler)
     definition = build_sweep(study, axes_text, config, max_cases=max_cases)
+    for note in definition.notes:
+        say(note)
     for swept, kept in definition.merged():
         say(f"note: {_settings_text(swept)} is the same case as {_settings_text(kept)}: it runs once")
     if folder is None:
@@ -59,7 +62,14 @@ def sweep(
         folder = Path("sweeps") / f"{study or 'sweep'}-{digest}"
     with _progress_bar() as show:
         rows = run_sweep(
-            folder, definition, jobs=jobs, scheduler=scheduler, vtk=vtk, retry_failed=retry_failed, on_progress=show
+            folder,
+            definition,
+            jobs=jobs,
+            scheduler=scheduler,
+            vtk=vtk,
+            retry_failed=retry_failed,
+            on_progress=show,
+            on_note=say,
         )
     _print_outcome(rows, folder)
 

@@ -505,6 +505,43 @@ def csv_values(data: dict) -> dict:
     return {name: FIELDS[name].from_summary(data) for name in CSV_COLUMNS}
 
 
+#: results.csv columns that are not numbers: a flag and a text; every other column is a number or
+#: None (a whole number where the run counts something).
+_FLAG_COLUMNS = ("chip_complete",)
+_TEXT_COLUMNS = ("stop_reason",)
+_COUNT_COLUMNS = ("n_nodes", "n_increments", "n_chips")
+#: Keys every summary.json has had since its first version: a record without them is no result.
+REQUIRED_KEYS = ("inputs", "cutting_force", "thrust_force", "peak_cutting_force", "chip_complete")
+
+
+def summary_problem(data) -> str | None:
+    """What makes data (a summary.json read back) no finished run's summary, or None: not a JSON
+    object, without its settings or first-chip forces, or a results.csv value of the wrong type
+    (a text where a force belongs). A summary with a problem is damaged: not a result."""
+    if not isinstance(data, dict):
+        return f"it is not a JSON object but {type(data).__name__}"
+    missing = [k for k in REQUIRED_KEYS if k not in data]
+    if missing:
+        return f"it lacks {', '.join(missing)}"
+    if not isinstance(data["inputs"], dict):
+        return "its 'inputs' is not a table of settings"
+    for name in CSV_COLUMNS:
+        value = FIELDS[name].from_summary(data)
+        if value is None:
+            continue
+        if name in _FLAG_COLUMNS:
+            ok, kind = isinstance(value, bool), "true or false"
+        elif name in _TEXT_COLUMNS:
+            ok, kind = isinstance(value, str), "a text"
+        elif name in _COUNT_COLUMNS:
+            ok, kind = isinstance(value, int) and not isinstance(value, bool), "a whole number"
+        else:
+            ok, kind = isinstance(value, (int, float)) and not isinstance(value, bool), "a number"
+        if not ok:
+            return f"its {name} is {value!r}, not {kind}"
+    return None
+
+
 def add_result_attributes(cls: type, read: Callable[[Any, ResultField], Any]) -> type:
     """Give cls a read-only property per field (its `attr`), documented from the field's meaning
     and unit: read(instance, field) gives the value. Names cls defines itself are left alone."""

@@ -1,22 +1,75 @@
 """Atomic file writes: a temporary file in the same folder, then a rename.
 
 A reader (or a resumed run) sees either the old file or the complete new one, never a torn write.
+A symbolic link is written through (the file it points to is replaced, the link kept); a FIFO, a
+device or a path under /dev or /proc is refused (`write_target`): a rename would replace it.
 """
 
 from __future__ import annotations
 
 import csv
+import errno
 import io
 import json
 import math
 import os
+import stat
 import tempfile
 from pathlib import Path
 
+from ..errors import FolderError
+
+_KINDS = (
+    (stat.S_ISFIFO, "a FIFO (named pipe)"),
+    (stat.S_ISCHR, "a character device"),
+    (stat.S_ISBLK, "a block device"),
+    (stat.S_ISSOCK, "a socket"),
+    (stat.S_ISDIR, "a folder"),
+)
+
+
+def write_target(path: Path, what: str = "") -> Path:
+    """The file an atomic write of path replaces: path itself, or for a symbolic link the file the
+    link points to (written through: the link stays a link, and a link to a file not there yet
+    creates that file). Refused with a FolderError naming the path (what: the option that named
+    it): anything but a regular file (a FIFO, a device, a socket, a folder), which a rename would
+    replace with a regular file, any path under /dev or /proc (`/dev/stdout` is a stream, not a
+    file), and a link that loops."""
+    path = Path(path)
+    named = f"{what} {path}" if what else str(path)
+    try:
+        mode = os.stat(path).st_mode
+    except FileNotFoundError:
+        mode = None  # a new file, or a link to one
+    except OSError as err:
+        problem = "is a symbolic link that loops" if err.errno == errno.ELOOP else f"cannot be used ({err.strerror})"
+        raise FolderError(f"{named}: {problem}. Fix: name a regular file") from None
+    for is_kind, kind in _KINDS:
+        if mode is not None and is_kind(mode):
+            raise FolderError(
+                f"{named}: is {kind}, not a regular file; efgcut writes a file whole and then renames it into "
+                "place, which would replace it. Fix: name a regular file"
+            )
+    real = Path(os.path.realpath(path))
+    if any(
+        str(p) == root or str(p).startswith(root + "/") for p in (path.absolute(), real) for root in ("/dev", "/proc")
+    ):
+        raise FolderError(
+            f"{named}: is a device or a stream (under /dev or /proc), not a file. Fix: name a regular file, "
+            "and read it from there"
+        )
+    if real != path.absolute() and not real.parent.is_dir():
+        raise FolderError(
+            f"{named}: is a symbolic link to {real}, whose folder does not exist. Fix: create it or name another file"
+        )
+    return real if real != path.absolute() else path
+
 
 def write_bytes_atomic(path: Path, data: bytes) -> None:
+    """Write data to path whole or not at all (`write_target` says which file that replaces)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
+    path = write_target(path)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
         umask = os.umask(0)

@@ -12,6 +12,7 @@ Two rules keep runs from mixing or destroying what is not theirs:
 
 from __future__ import annotations
 
+import errno
 import fcntl
 import json
 import os
@@ -28,6 +29,31 @@ LOCK_FILE = ".lock"
 RECORD_FILE = ".efgcut-files"
 #: The files of efgcut's own bookkeeping in a folder: never a result, never a user's.
 BOOKKEEPING = (LOCK_FILE, RECORD_FILE)
+
+
+def check_folder_path(folder: Path, option: str = "--out") -> None:
+    """Refuse, by name, a results folder's path that cannot become a folder: a symbolic link that
+    loops or points to nothing (itself or a folder above it), or a path through a file. A link
+    to a folder is used as that folder."""
+    folder = Path(folder)
+    named = f"{option} {folder}" if option else str(folder)
+    try:
+        os.stat(folder)
+        return
+    except FileNotFoundError:
+        pass
+    except OSError as err:
+        problem = {
+            errno.ELOOP: "is, or passes through, a symbolic link that loops",
+            errno.ENOTDIR: "passes through a file as if it were a folder",
+        }.get(err.errno, f"cannot be used ({err.strerror})")
+        raise FolderError(f"{named}: {problem}. Fix: name a folder you can create") from None
+    for p in (folder, *folder.parents):
+        if p.is_symlink() and not p.exists():
+            raise FolderError(
+                f"{named}: {p} is a symbolic link to {os.readlink(p)}, which does not exist. "
+                "Fix: create what it points to, or name another folder"
+            )
 
 
 @contextmanager
@@ -63,15 +89,30 @@ def _holder(fd: int, wait_s: float = 1.0) -> str:
         time.sleep(0.01)
 
 
+def _read_record(folder: Path) -> tuple[list[str], str | None]:
+    """(the names recorded, what is damaged about the record or None)."""
+    path = Path(folder) / RECORD_FILE
+    if not path.exists() and not path.is_symlink():
+        return [], None
+    try:
+        names = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
+        return [], f"it does not read as a JSON list ({type(err).__name__})"
+    ok = isinstance(names, list) and all(
+        isinstance(n, str) and n and "/" not in n and n not in (".", "..") for n in names
+    )
+    return (names, None) if ok else ([], "it is not a list of file names in the folder")
+
+
 def recorded(folder: Path) -> list[str]:
     """The names efgcut recorded as its own in folder ([] if none, or if the record is damaged:
     then nothing there counts as efgcut's)."""
-    try:
-        names = json.loads((Path(folder) / RECORD_FILE).read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
-        return []
-    ok = isinstance(names, list) and all(isinstance(n, str) and n and "/" not in n and n != ".." for n in names)
-    return names if ok else []
+    return _read_record(folder)[0]
+
+
+def record_problem(folder: Path) -> str | None:
+    """What is damaged about folder's record of efgcut's files (None if it is sound or absent)."""
+    return _read_record(folder)[1]
 
 
 def foreign_names(folder: Path) -> list[str]:

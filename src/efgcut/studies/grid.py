@@ -6,7 +6,7 @@ import hashlib
 import itertools
 import json
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..cutting.config import LIMIT_SETTINGS, canonical_key, make_case, parse_values
@@ -53,6 +53,8 @@ class Sweep:
     base: dict
     axes: dict
     max_cases: int = MAX_CASES
+    #: what one source of the sweep's settings replaced of another (`build_sweep`), for the user
+    notes: tuple[str, ...] = field(default=(), compare=False)
 
     @property
     def n_cases(self) -> int:
@@ -109,41 +111,86 @@ def case_id(settings: dict) -> str:
 
 
 def build_sweep(study: str | None, axes_text: dict[str, str], config: Path | None, max_cases: int = MAX_CASES) -> Sweep:
-    base: dict = {}
-    axes: dict = {}
-    if config:
-        base, axes = _from_toml(config)
+    """The sweep of a --study, a --config file (base settings and [sweep] axes) and the command
+    line's lists (axes_text: setting -> "V1,V2"), in that order of precedence: a setting named by
+    a later one replaces the earlier one's value or axis, with a note saying so (`Sweep.notes`)."""
+    layers: list[tuple[str, dict, dict]] = []
     if study:
         if study not in STUDIES:
             raise EfgcutError(f"unknown study {study!r}. Known studies: {', '.join(STUDIES)}")
-        axes = {**STUDIES[study], **axes}
-    for key, text in axes_text.items():
-        axes[canonical_key(key)] = parse_values(key, text)
+        layers.append((f"--study {study}", {}, dict(STUDIES[study])))
+    if config:
+        layers.append((f"the config file {config}", *_from_toml(config)))
+    command_line = {canonical_key(key): parse_values(key, text) for key, text in axes_text.items()}
+    layers.append(("the command line", {}, command_line))
+    base, axes, notes = _layered(layers)
     if not axes:
         axes = dict(STUDIES["paper-forces"])
     for key, values in axes.items():
         if not isinstance(values, list) or not values:
             raise EfgcutError(f"sweep axis {key!r} needs a non-empty list of values")
     axes = {key: unique_values(values) for key, values in axes.items()}
-    sweep = Sweep(base=base, axes=axes, max_cases=max_cases)
+    sweep = Sweep(base=base, axes=axes, max_cases=max_cases, notes=tuple(notes))
     sweep.check_size()
     for settings in sweep.cases():  # an oversized case is refused before any case starts
         check_resources(make_case(**settings))
     return sweep
 
 
+def _layered(layers: list[tuple[str, dict, dict]]) -> tuple[dict, dict, list[str]]:
+    """(base, axes, notes) of layers [(where, base, axes)] from the lowest precedence up: each
+    setting keeps the value or axis of the last layer that names it."""
+    base: dict = {}
+    axes: dict = {}
+    origin: dict[str, str] = {}
+    notes = []
+    for where, layer_base, layer_axes in layers:
+        for key, value, is_axis in [(k, v, False) for k, v in layer_base.items()] + [
+            (k, v, True) for k, v in layer_axes.items()
+        ]:
+            if key in origin:
+                old = axes.get(key, base.get(key))
+                if old != value:
+                    notes.append(f"note: {key} = {value!r} of {where} replaces {key} = {old!r} of {origin[key]}")
+            base.pop(key, None)
+            axes.pop(key, None)
+            (axes if is_axis else base)[key] = value
+            origin[key] = where
+    return base, axes, notes
+
+
 def _from_toml(path: Path) -> tuple[dict, dict]:
-    """Base settings and the [sweep] table's axes of a sweep config file."""
-    from ..cutting.config import load_config
+    """Base settings and the [sweep] table's axes of a sweep config file. A setting is given once
+    in the file: twice in [sweep] (by its name and an alias), or both fixed and in [sweep], is
+    refused naming both lines."""
+    from ..cutting.config import load_config, one_place
+    from ..cutting.config.toml_file import expected, key_line, line_text, place, read_text, value_problem
 
     base = load_config(path, extra_tables=("sweep",))
     sweep = base.pop("sweep", {}) or {}
-    if not isinstance(sweep, dict):
-        raise EfgcutError(f"config file {path}: [sweep] must be a table of setting = [values]")
+    text = read_text(Path(path), "config file")
+    given = one_place([(key, values, place(path, text, "sweep", key)) for key, values in sweep.items()])
+    raw_key = {canonical_key(key): key for key in sweep}
     axes = {}
-    for key, values in sweep.items():
-        k = canonical_key(key)
+    for k, values in given.items():
+        if k in base:
+            table = "case" if key_line(text, "case", k) else None
+            raise EfgcutError(
+                f"config file {path}: {k} is given twice, as a fixed value "
+                f"({'under [case]' if table else 'at the top level'}, {line_text(text, table, k)}) and as an axis "
+                f"of [sweep] ({line_text(text, 'sweep', raw_key[k])}). Fix: give it once: in [sweep] to sweep it"
+            )
         if not isinstance(values, list) or not values:
-            raise EfgcutError(f"config file {path}: sweep axis {key!r} must be a non-empty list, got {values!r}")
+            raise EfgcutError(
+                f"{place(path, text, 'sweep', raw_key[k])}: sweep axis {raw_key[k]!r} must be a non-empty list, "
+                f"got {values!r}"
+            )
+        for v in values:
+            problem = value_problem(v, 1 if is_table_setting(k) else 0)
+            if problem:
+                raise EfgcutError(
+                    f"{place(path, text, 'sweep', raw_key[k])}: an item of {raw_key[k]}: {problem}. "
+                    f"Fix: give a list of values, each {expected(k)}"
+                )
         axes[k] = [tuple(v) if isinstance(v, list) else v for v in values] if is_table_setting(k) else values
     return base, axes

@@ -11,7 +11,7 @@ part that reads the host) needs the workpiece's grid, so it lives above the geom
 from ...material.library import UD_GFRP_DATA as _PAPER
 from .case import Angle, CuttingCase, DerivedSettings, Fraction, Strength
 from .metadata import LIMIT_SETTINGS, OPTION_NAMES, allowed_range, choices, derived_table, make_case, unit
-from .text import ALIASES, canonical_key, parse_setting, parse_values
+from .text import ALIASES, canonical_key, one_place, parse_setting, parse_values
 from .toml_file import load_config, read_text
 
 #: The paper's Table 1: strengths on the cutting plane (MPa) against fibre angle (deg).
@@ -22,6 +22,7 @@ TABLE1_SHEAR = _PAPER.shear_strength
 __all__ = [
     "ALIASES",
     "canonical_key",
+    "one_place",
     "parse_setting",
     "parse_values",
     "Angle",

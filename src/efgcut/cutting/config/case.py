@@ -12,7 +12,7 @@ of the host and builds nothing: whether it fits the machine is `check_resources`
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Annotated, Literal
+from typing import Annotated, Literal, get_origin
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
@@ -458,6 +458,26 @@ class CuttingCase(BaseModel):
         description="refuse a case whose estimated run time is above this",
     )
 
+    @field_validator("*", mode="before")
+    @classmethod
+    def _no_booleans(cls, value, info):
+        """true/false is not a number: pydantic would read True as 1 (TOML `rake_deg = true` as a
+        rake of 1 deg, `chips = true` as one chip), in a tuple item too. A choice setting keeps
+        its own message (not one of its choices)."""
+        name = info.field_name
+        items = list(value) if isinstance(value, (list, tuple)) else [value]
+        flags = [i for i, v in enumerate(items) if isinstance(v, (bool, np.bool_))]
+        annotation = cls.model_fields[name].annotation
+        if not flags or get_origin(annotation) is Literal:
+            return value
+        default = cls.model_fields[name].default
+        kind = "whole number" if annotation is int or annotation == int | None else "number"
+        what = f"item {flags[0] + 1} of {name}" if isinstance(value, (list, tuple)) else name
+        example = "or leave it out (unset)" if default is None else f"e.g. {_plain(default)} (the default)"
+        _bad(
+            name, f"{what} = {_plain(items[flags[0]])} is a true/false value, not a {kind}", f"give a {kind}, {example}"
+        )
+
     @field_validator("*", mode="after")
     @classmethod
     def _no_negative_zero(cls, value):
@@ -607,6 +627,15 @@ MIN_WEDGE_DEG = 20.0
 MIN_INCREMENTS_PER_DEPTH = 10
 #: The finest cell may be at most this many failure lengths (below, the average is local).
 MAX_CELLS_PER_FAILURE_LENGTH = 20
+
+
+def _plain(value) -> str:
+    """A value as a config file spells it: true/false, numbers with %g, lists in brackets."""
+    if isinstance(value, (bool, np.bool_)):
+        return "true" if value else "false"
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(_plain(v) for v in value) + "]"
+    return f"{value:g}" if isinstance(value, float) else str(value)
 
 
 def _bad(setting: str, problem: str, fix: str) -> None:

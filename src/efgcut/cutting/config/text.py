@@ -101,3 +101,21 @@ def unique_values(values: list) -> list:
             seen.add(marker)
             out.append(v)
     return out
+
+
+def one_place(given: list[tuple[str, object, str]]) -> dict:
+    """{setting: value} of the settings given in one place (one command line, one table of a
+    file), each named by its key or an alias and given there once: (key, value, how it was given)
+    for each. A setting given twice in one place (`--rake 5 --set rake_deg=10`, `rake` and
+    `rake_deg` in one [sweep] table) is refused naming both, since neither is more deliberate."""
+    out: dict = {}
+    where: dict[str, str] = {}
+    for key, value, how in given:
+        name = canonical_key(key)
+        if name in where:
+            raise EfgcutError(
+                f"setting {name!r} is given twice, as {where[name]} and as {how}. Fix: give it once "
+                "(a command line overrides a config file; within one of them each setting goes once)"
+            )
+        out[name], where[name] = value, how
+    return out

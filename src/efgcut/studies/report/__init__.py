@@ -13,11 +13,11 @@ in their paper (efgcut.data/paper_reported.csv) are marked where a rake and fibr
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 from ...errors import EfgcutError
 from ...io.atomic import write_bytes_atomic, write_text_atomic
+from ..sweep.store import SWEEP_FILE, read_sweep_file
 from .figures import (
     convergence_figure,
     convergence_plot,
@@ -95,8 +95,8 @@ def build_report(folder: Path) -> dict:
     their head, 'folder': the report folder}."""
     folder = Path(folder)
     rows = read_results(folder)
-    meta_path = folder / "sweep.json"
-    definition = json.loads(meta_path.read_text())["definition"] if meta_path.exists() else {}
+    # a sweep's own folder: its definition, read as a resume reads it (a damaged one is named)
+    definition = read_sweep_file(folder)["definition"] if (folder / SWEEP_FILE).exists() else {}
     done = with_defaults(done_rows(rows), definition.get("base"))
     if not done:
         raise EfgcutError(f"{folder}: no finished case to report on ({len(rows)} cases, none done)")

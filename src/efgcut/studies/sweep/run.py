@@ -11,6 +11,7 @@ from pathlib import Path
 from ...cutting.results import csv_values
 from ...errors import EfgcutError, FolderError
 from ...io.atomic import remove_stale_temporaries, write_json_atomic
+from ...io.folder import check_folder_path
 from ...runner import sweep_folder_above
 from ..grid import Sweep
 from .cluster import connect, run_on_cluster
@@ -65,12 +66,15 @@ def run_sweep(
     vtk: bool = False,
     retry_failed: bool = False,
     on_progress=None,
+    on_note=None,
 ) -> list[dict]:
     """Run every pending case; returns the rows of results.csv. on_progress(counts) hears of the
-    cases total, done, failed, running and skipped as they change."""
+    cases total, done, failed, running and skipped as they change; on_note(text) of damaged case
+    records discarded (those cases run again)."""
     out = Path(out)
     sweep.check_size()
-    root = sweep_folder_above(out.resolve().parent)
+    check_folder_path(out)
+    root = sweep_folder_above(Path(os.path.realpath(out)).parent)
     if root is not None:
         raise FolderError(
             f"--out {out}: is inside the sweep folder {root}, whose case folders that sweep manages. "
@@ -81,7 +85,7 @@ def run_sweep(
     try:
         with sweep_lock(out):
             remove_stale_temporaries(out)
-            cases = prepare_store(out, sweep)
+            cases = prepare_store(out, sweep, on_note)
             return _run(out, cases, client, jobs, vtk, retry_failed, on_progress)
     finally:
         if client is not None:

@@ -20,7 +20,7 @@ from contextlib import contextmanager
 from pathlib import Path
 
 from ..._version import __version__
-from ...cutting.results import CSV_COLUMNS, NUMBER_COLUMNS, csv_values
+from ...cutting.results import CSV_COLUMNS, NUMBER_COLUMNS, csv_values, summary_problem
 from ...errors import FolderError
 from ...io.atomic import is_temporary, write_csv_atomic, write_json_atomic
 from ...io.folder import LOCK_FILE, exclusive_lock
@@ -47,8 +47,8 @@ def _check_shape(meta, path: Path) -> None:
 
     def fail(what):
         raise FolderError(
-            f"{path}: is not an efgcut sweep file ({what}). Fix: use another --out folder, or remove "
-            f"{SWEEP_FILE} to start the sweep there afresh"
+            f"{path}: is not an efgcut sweep file ({what}). Fix: restore {SWEEP_FILE} from a copy, or run "
+            "the sweep into a new --out folder"
         )
 
     if not isinstance(meta, dict):
@@ -69,21 +69,30 @@ def _check_shape(meta, path: Path) -> None:
         fail("a case id is not a folder name")
 
 
+def _why(err: Exception) -> str:
+    if isinstance(err, UnicodeDecodeError):
+        return f"not UTF-8 text at byte {err.start}"
+    if isinstance(err, json.JSONDecodeError):
+        return f"not complete JSON: {err.msg} at line {err.lineno}, column {err.colno}"
+    return getattr(err, "strerror", None) or str(err)
+
+
 def read_sweep_file(out: Path) -> dict:
     path = Path(out) / SWEEP_FILE
     try:
         meta = json.loads(path.read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
         raise FolderError(
-            f"{path}: is unreadable ({err}). Fix: use another --out folder, or remove {SWEEP_FILE} "
-            "to start the sweep there afresh"
+            f"{path}: is unreadable ({_why(err)}). Fix: restore {SWEEP_FILE} from a copy, or run the sweep "
+            "into a new --out folder"
         ) from None
     _check_shape(meta, path)
     return meta
 
 
-def prepare_store(out: Path, sweep: Sweep) -> list[dict]:
-    """Create or check the store (the caller holds its lock); returns [{'id', 'settings'}] for every case."""
+def prepare_store(out: Path, sweep: Sweep, on_note=None) -> list[dict]:
+    """Create or check the store (the caller holds its lock); returns [{'id', 'settings'}] for every
+    case. on_note(text) hears of damaged case results discarded (their cases run again)."""
     out = Path(out)
     cases = [{"id": case_id(s), "settings": s} for s in sweep.cases()]
     definition = _normalise(sweep.definition())
@@ -99,9 +108,9 @@ def prepare_store(out: Path, sweep: Sweep) -> list[dict]:
             raise FolderError(
                 f"{path}: its list of cases is not the one its definition gives (edited by hand, or a "
                 "duplicated or missing case), so its results cannot be trusted to be that sweep's. Fix: "
-                f"use another --out folder, or remove {SWEEP_FILE} to start the sweep there afresh"
+                f"restore {SWEEP_FILE} from a copy, or run the sweep into a new --out folder"
             )
-        _discard_damaged_results(out, old["cases"])
+        _discard_damaged_results(out, old["cases"], on_note)
         return old["cases"]
     foreign = [p.name for p in out.iterdir() if p.name != LOCK_FILE and not is_temporary(p)]
     if foreign:
@@ -113,14 +122,48 @@ def prepare_store(out: Path, sweep: Sweep) -> list[dict]:
     return cases
 
 
-def _discard_damaged_results(out: Path, cases: list[dict]) -> None:
-    """A summary.json or error.json that does not parse (damaged after the fact: they are written
-    atomically) is no result: removed, so that its case runs again."""
+#: A case's records: summary.json marks it done, error.json failed.
+RECORDS = (("summary.json", "done"), ("error.json", "failed"))
+
+
+def _record_problem(name: str, data) -> str | None:
+    if data is None:
+        return "it does not read as JSON text"
+    if name == "summary.json":
+        return summary_problem(data)
+    if not isinstance(data, dict) or not isinstance(data.get("error"), str):
+        return "it is not a record with an 'error' message"
+    return None
+
+
+def case_record(folder: Path) -> tuple[str, dict, str]:
+    """(status, record, note) of a case folder, each record read once: 'done' with its
+    summary.json, 'failed' with its error.json, or 'pending' with {}; note says which record is
+    damaged (torn, not JSON, or not of the shape efgcut writes: no result, so the case is pending)."""
+    for name, status in RECORDS:
+        path = Path(folder) / name
+        if path.exists():
+            data = _read_json(path)
+            problem = _record_problem(name, data)
+            if problem is None:
+                return status, data, ""
+            return "pending", {}, f"{name} is damaged ({problem}): rerun the sweep's command to run the case again"
+    return "pending", {}, ""
+
+
+def _discard_damaged_results(out: Path, cases: list[dict], on_note=None) -> None:
+    """A summary.json or error.json that is damaged (torn or edited after the fact: they are
+    written atomically) is no result: removed, so that its case runs again, and said so."""
     for c in cases:
-        for name in ("summary.json", "error.json"):
-            path = Path(out) / "cases" / c["id"] / name
-            if path.exists() and not isinstance(_read_json(path), dict):
+        folder = Path(out) / "cases" / c["id"]
+        for name, _ in RECORDS:
+            path = folder / name
+            problem = _record_problem(name, _read_json(path)) if path.exists() else None
+            if problem:
                 path.unlink()
+                event(out, f"discarded {c['id']}/{name}: {problem}")
+                if on_note:
+                    on_note(f"note: case {c['id']}: its {name} was damaged ({problem}); the case runs again")
 
 
 @contextmanager
@@ -171,32 +214,23 @@ def event(out: Path, text: str) -> None:
 
 
 def case_status(out: Path, cid: str) -> str:
-    folder = Path(out) / "cases" / cid
-    if (folder / "summary.json").exists():
-        return "done"
-    if (folder / "error.json").exists():
-        return "failed"
-    return "pending"
+    """done, failed or pending (`case_record`): a damaged record is no result."""
+    return case_record(Path(out) / "cases" / cid)[0]
 
 
 def collect(out: Path) -> list[dict]:
-    """One row per case: its swept settings, status and results."""
+    """One row per case: its swept settings, status and results (the error of a failed case, or
+    what is damaged of a pending one)."""
     out = Path(out)
     meta = read_sweep_file(out)
     axes = list(meta["definition"]["axes"])
     rows = []
     for case in meta["cases"]:
         row = {"case_id": case["id"], **{k: case["settings"].get(k) for k in axes}}
-        folder = out / "cases" / case["id"]
-        status = case_status(out, case["id"])
-        data = (
-            _read_json(folder / ("summary.json" if status == "done" else "error.json")) if status != "pending" else {}
-        )
-        if not isinstance(data, dict):  # damaged since: no result
-            status, data = "pending", {}
+        status, data, note = case_record(out / "cases" / case["id"])
         row["status"] = status
         row.update(csv_values(data))
-        row["error"] = data.get("error", "")
+        row["error"] = data.get("error", "") if status == "failed" else note
         rows.append(row)
     return rows
 
@@ -208,26 +242,38 @@ def write_results(out: Path) -> list[dict]:
 
 
 def check_results_file(folder: Path) -> str:
-    """Before a report: results.csv must be a complete table. A damaged one is rebuilt from the
-    case folders (the results proper) when the folder is a sweep's; returns a note saying so."""
+    """Before a report: results.csv must be a complete table of sound case records. A damaged or
+    missing one, or one beside a damaged case record, is rebuilt from the case folders (the
+    results proper) when the folder is a sweep's; returns the notes saying so ('' if none)."""
     folder = Path(folder)
     if not folder.is_dir():
         raise FolderError(f"{folder}: is not a folder. Fix: give a sweep's results folder (its --out)")
     path = folder / "results.csv"
-    problem = _csv_problem(path) if path.exists() else None
-    if problem is None:
-        return ""
+    missing = not path.exists()
+    problem = "it is missing" if missing else check_results_table(path)
     if not (folder / SWEEP_FILE).exists():
-        raise FolderError(
-            f"{path}: {problem}, and {folder} holds no {SWEEP_FILE} to rebuild it from. "
-            "Fix: rerun the sweep's command, which rewrites results.csv"
-        )
-    read_sweep_file(folder)
+        if not missing and problem is not None:
+            raise FolderError(
+                f"{path}: {problem}, and {folder} holds no {SWEEP_FILE} to rebuild it from. "
+                "Fix: rerun the sweep's command, which rewrites results.csv"
+            )
+        return ""
+    meta = read_sweep_file(folder)
+    damaged = [(c["id"], note) for c in meta["cases"] if (note := case_record(folder / "cases" / c["id"])[2])]
+    if problem is None and not damaged:
+        return ""
     write_results(folder)
-    return f"{path} was damaged ({problem}); rebuilt it from the case folders"
+    said = "was missing" if missing else f"was damaged ({problem})"
+    notes = [f"{path} {said}; rebuilt it from the case folders"] if problem else []
+    notes += [f"note: case {cid}: {note}; it is not counted as done" for cid, note in damaged]
+    return "\n".join(notes)
 
 
-def _csv_problem(path: Path) -> str | None:
+def check_results_table(path: Path, every_column: bool = True) -> str | None:
+    """What makes results.csv no complete table (None if it is one): not UTF-8, not CSV, rows of
+    another length than the header, a status or a number that is none; with every_column, a
+    result column missing (a table of an older version lacks the newer ones: readable, but a
+    report rebuilds it)."""
     import csv
 
     try:
@@ -241,7 +287,7 @@ def _csv_problem(path: Path) -> str | None:
     if not table or not {"case_id", "status"} <= set(table[0]):
         return "it has no header with case_id and status"
     header = table[0]
-    missing = [k for k in CSV_COLUMNS if k not in header]
+    missing = [k for k in CSV_COLUMNS if k not in header] if every_column else []
     if missing:
         return f"it lacks the column(s) {', '.join(missing)}"
     for number, row in enumerate(table[1:], start=2):
@@ -250,7 +296,7 @@ def _csv_problem(path: Path) -> str | None:
         record = dict(zip(header, row))
         if record["status"] not in ("done", "failed", "pending"):
             return f"line {number} has the status {record['status']!r}"
-        for key in NUMBER_COLUMNS:
+        for key in (k for k in NUMBER_COLUMNS if k in record):
             value = record[key]
             if value not in ("", "None"):
                 try:
