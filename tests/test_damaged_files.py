@@ -67,7 +67,17 @@ SWEEP_DAMAGE = {
     "cases not a list": lambda text: json.dumps({**json.loads(text), "cases": {"a": 1}}).encode(),
     "a case without settings": lambda text: json.dumps({**json.loads(text), "cases": [{"id": "x"}]}).encode(),
     "empty": lambda text: b"",
+    "a fixed value of the wrong type": lambda text: _edit(text, lambda d: d["base"].update(nodes="300")),
+    "an unknown setting": lambda text: _edit(text, lambda d: d["base"].update(speed=5)),
+    "an axis that is no list": lambda text: _edit(text, lambda d: d["axes"].update(rake_deg=5)),
+    "an axis of booleans": lambda text: _edit(text, lambda d: d["axes"].update(rake_deg=[True])),
 }
+
+
+def _edit(text: str, change) -> bytes:
+    data = json.loads(text)
+    change(data["definition"])
+    return json.dumps(data).encode()
 
 
 @pytest.mark.parametrize("damage", list(SWEEP_DAMAGE))

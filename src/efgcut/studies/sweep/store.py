@@ -60,6 +60,9 @@ def _check_shape(meta, path: Path) -> None:
         or not isinstance(definition.get("base", {}), dict)
     ):
         fail("no 'definition' with 'axes' and 'base' tables")
+    problem = _definition_problem(definition)
+    if problem:
+        fail(problem)
     cases = meta.get("cases")
     if not isinstance(cases, list) or not all(
         isinstance(c, dict) and isinstance(c.get("id"), str) and isinstance(c.get("settings"), dict) for c in cases
@@ -75,6 +78,26 @@ def _why(err: Exception) -> str:
     if isinstance(err, json.JSONDecodeError):
         return f"not complete JSON: {err.msg} at line {err.lineno}, column {err.colno}"
     return getattr(err, "strerror", None) or str(err)
+
+
+def _definition_problem(definition: dict) -> str | None:
+    """What in a definition's base and axes no sweep could have written: a key that is no
+    setting, an axis that is no non-empty list, a number setting whose value is no number."""
+    from ...cutting.config import CuttingCase
+
+    fields = CuttingCase.model_fields
+    values = [(k, v) for k, v in definition.get("base", {}).items()]
+    for key, axis in definition["axes"].items():
+        if not isinstance(axis, list) or not axis:
+            return f"the axis {key!r} is not a non-empty list"
+        values += [(key, v) for v in axis]
+    for key, value in values:
+        if key not in fields:
+            return f"{key!r} is not a setting"
+        if fields[key].annotation in (float, int, float | None, int | None) and value is not None:
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                return f"{key} = {value!r} is not a number"
+    return None
 
 
 def read_sweep_file(out: Path) -> dict:
