@@ -6,6 +6,7 @@ explained when it is not followed. Property-based tests drive the text and TOML 
 arbitrary input: a value or an EfgcutError, never anything else.
 """
 
+import json
 import math
 import re
 import string
@@ -290,3 +291,40 @@ def test_settings_written_to_a_file_read_back_as_written(chosen, under_case):
         path = Path(tmp) / "c.toml"
         path.write_text(text, encoding="utf-8")
         assert load_config(path) == chosen
+
+
+def _toml_value(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, list):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    return json.dumps(v) if isinstance(v, str) else repr(v)
+
+
+SCALARS = st.one_of(
+    st.integers(-100, 20_000),
+    st.floats(-200, 200),
+    st.booleans(),
+    st.sampled_from(["cubic", "quartic", "seed", "nonlocal", "x"]),
+)
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    fixed=st.dictionaries(st.sampled_from(KEYS), SCALARS, max_size=3),
+    swept=st.dictionaries(
+        st.sampled_from(KEYS), st.one_of(SCALARS, st.lists(st.one_of(SCALARS, st.lists(SCALARS)), max_size=3))
+    ),
+)
+def test_any_sweep_file_gives_a_sweep_or_an_efgcut_error(fixed, swept):
+    text = "".join(f'"{k}" = {_toml_value(v)}\n' for k, v in {"nodes": 300, **fixed}.items())
+    text += "[sweep]\n" + "".join(f'"{k}" = {_toml_value(v)}\n' for k, v in swept.items())
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "s.toml"
+        path.write_text(text, encoding="utf-8")
+        try:
+            sweep = build_sweep(None, {}, path, max_cases=50)
+        except EfgcutError:
+            return
+    assert all(isinstance(v, list) and v for v in sweep.axes.values())
+    assert all(not isinstance(x, bool) for v in sweep.axes.values() for x in v)

@@ -210,6 +210,8 @@ def test_load_run_names_a_damaged_file_instead_of_a_parser_error(run_copy, name,
 def test_an_empty_history_still_reads_as_no_rows(run_copy):
     (run_copy / "history.csv").write_bytes(b"")
     assert efgcut.load_run(run_copy).history.empty
+    (run_copy / "history.csv").write_bytes(b"advance_mm,Fc_N_per_mm,Ft_N_per_mm\n")
+    assert efgcut.load_run(run_copy).history.empty
 
 
 @pytest.mark.parametrize(

@@ -241,7 +241,7 @@ def _read_history(path: Path) -> pd.DataFrame:
     missing = [c for c in HISTORY_KEY_COLUMNS if c not in history.columns]
     if missing:
         raise _damaged(path, f"it has no column {', '.join(missing)}")
-    wrong = [c for c in HISTORY_KEY_COLUMNS if not pd.api.types.is_numeric_dtype(history[c])]
+    wrong = [c for c in HISTORY_KEY_COLUMNS if len(history) and not pd.api.types.is_numeric_dtype(history[c])]
     if wrong:
         raise _damaged(path, f"its column {wrong[0]} holds values that are not numbers")
     return history
