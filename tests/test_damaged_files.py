@@ -268,7 +268,11 @@ def test_an_atomic_write_refuses_what_a_rename_would_destroy(tmp_path):
     to_fifo.symlink_to(fifo)
     nowhere = tmp_path / "nowhere.json"
     nowhere.symlink_to(tmp_path / "missing" / "x.json")
+    to_stdout = tmp_path / "to-stdout.json"
+    to_stdout.symlink_to("/dev/stdout")
     cases = {
+        to_stdout: "a stream",
+        Path("/dev/fd/1"): "a stream",
         fifo: "a FIFO",
         to_fifo: "a FIFO",
         Path("/dev/null"): "a character device",
@@ -284,6 +288,8 @@ def test_an_atomic_write_refuses_what_a_rename_would_destroy(tmp_path):
         with pytest.raises(FolderError):
             write_text_atomic(path, "x")
     assert fifo.exists() and not fifo.is_file() and Path("/dev/null").is_char_device()
+    if Path("/dev/shm").is_dir():  # a tmpfs under /dev is a folder of files like any other
+        assert write_target(Path("/dev/shm") / "efgcut-test.json") == Path("/dev/shm") / "efgcut-test.json"
     assert not any(p.name.endswith(".tmp") for p in tmp_path.iterdir())
 
 

@@ -2,7 +2,7 @@
 
 A reader (or a resumed run) sees either the old file or the complete new one, never a torn write.
 A symbolic link is written through (the file it points to is replaced, the link kept); a FIFO, a
-device or a path under /dev or /proc is refused (`write_target`): a rename would replace it.
+device or a stream such as /dev/stdout is refused (`write_target`): a rename would replace it.
 """
 
 from __future__ import annotations
@@ -33,8 +33,8 @@ def write_target(path: Path, what: str = "") -> Path:
     link points to (written through: the link stays a link, and a link to a file not there yet
     creates that file). Refused with a FolderError naming the path (what: the option that named
     it): anything but a regular file (a FIFO, a device, a socket, a folder), which a rename would
-    replace with a regular file, any path under /dev or /proc (`/dev/stdout` is a stream, not a
-    file), and a link that loops."""
+    replace with a regular file, a process's streams (`/dev/stdout`, `/dev/fd/N`, `/proc/...`,
+    also behind a link: not files), and a link that loops."""
     path = Path(path)
     named = f"{what} {path}" if what else str(path)
     try:
@@ -51,11 +51,9 @@ def write_target(path: Path, what: str = "") -> Path:
                 "place, which would replace it. Fix: name a regular file"
             )
     real = Path(os.path.realpath(path))
-    if any(
-        str(p) == root or str(p).startswith(root + "/") for p in (path.absolute(), real) for root in ("/dev", "/proc")
-    ):
+    if any(_is_stream_path(hop) for hop in (*_link_hops(path), str(real))):
         raise FolderError(
-            f"{named}: is a device or a stream (under /dev or /proc), not a file. Fix: name a regular file, "
+            f"{named}: is a stream (/dev/stdout, /dev/fd/..., /proc/...), not a file. Fix: name a regular file, "
             "and read it from there"
         )
     if real != path.absolute() and not real.parent.is_dir():
@@ -63,6 +61,24 @@ def write_target(path: Path, what: str = "") -> Path:
             f"{named}: is a symbolic link to {real}, whose folder does not exist. Fix: create it or name another file"
         )
     return real if real != path.absolute() else path
+
+
+#: Paths that name a process's streams rather than files: through them, a rename would replace
+#: whatever the stream is (a terminal, a pipe, a file the shell opened), so they are refused.
+#: The rest of /dev is refused by its kind (a device), so that a tmpfs such as /dev/shm stays usable.
+_STREAM_ROOTS = ("/proc", "/dev/fd", "/dev/stdin", "/dev/stdout", "/dev/stderr")
+
+
+def _is_stream_path(text: str) -> bool:
+    return any(text == root or text.startswith(root + "/") for root in _STREAM_ROOTS)
+
+
+def _link_hops(path: Path, limit: int = 40) -> list[str]:
+    """path and each path its symbolic links lead to, in order (absolute, not resolved further)."""
+    hops = [os.path.abspath(path)]
+    while os.path.islink(hops[-1]) and len(hops) < limit:
+        hops.append(os.path.normpath(os.path.join(os.path.dirname(hops[-1]), os.readlink(hops[-1]))))
+    return hops
 
 
 def write_bytes_atomic(path: Path, data: bytes) -> None:
