@@ -9,7 +9,7 @@ import sys
 import typer
 
 from ..errors import EfgcutError, Interrupted
-from .output import error, kept_on_interrupt, reset_interrupt_note
+from .output import CLOSED_OUTPUT_STATUS, error, guarded_streams, kept_on_interrupt, reset_interrupt_note
 from .run import animate, run
 from .settings import materials, settings, version
 from .sweep import report, sweep
@@ -47,31 +47,45 @@ def _signal_name(signum: int) -> str:
 
 
 def main() -> None:
+    """Run the command line: an expected failure is a message and exit status 2, an interrupt
+    130 (SIGTERM or SIGHUP: 128 + the signal), a standard output closed before the end
+    (`| head -1`) CLOSED_OUTPUT_STATUS once the command has finished its work; never a traceback."""
     previous = {s: signal.signal(s, _interrupt) for s in STOP_SIGNALS}
     reset_interrupt_note()
     try:
+        with guarded_streams() as stdout:
+            code = _run()
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+    sys.exit(CLOSED_OUTPUT_STATUS if stdout.reader_gone and code == 0 else code)
+
+
+def _run() -> int:
+    """The command's exit status."""
+    try:
         app()
+    except SystemExit as stop:
+        return stop.code if isinstance(stop.code, int) else (0 if stop.code is None else 1)
     except EfgcutError as err:
         error(str(err))
-        sys.exit(2)
+        return 2
     except KeyboardInterrupt:
         error(f"interrupted. {kept_on_interrupt()}")
-        sys.exit(130)
+        return 130
     except Interrupted as stop:
         how = "interrupted" if stop.signum == signal.SIGINT else f"stopped by {_signal_name(stop.signum)}"
         error(f"{how}. {kept_on_interrupt()}")
-        sys.exit(128 + stop.signum)
+        return 128 + stop.signum
     except MemoryError:
         error(
             "out of memory. Fix: use fewer nodes or a lower quadrature_order, or lower max_memory_mb so that "
             "such a case is refused before it starts"
         )
-        sys.exit(2)
+        return 2
     except OSError as err:
         # a disk or permission problem met while writing results: name the path, not a traceback
         where = f" {err.filename}" if err.filename else ""
         error(f"cannot use{where}: {err.strerror or err}. Fix: check the path, its permissions and the free disk space")
-        sys.exit(2)
-    finally:
-        for s, handler in previous.items():
-            signal.signal(s, handler)
+        return 2
+    return 0

@@ -20,7 +20,7 @@ from .metadata import (
     make_case,
     unit,
 )
-from .text import ALIASES, canonical_key, parse_setting, parse_values
+from .text import ALIASES, canonical_key, one_place, parse_setting, parse_values
 from .toml_file import load_config, read_text
 
 #: The paper's Table 1: strengths on the cutting plane (MPa) against fibre angle (deg).
@@ -31,6 +31,7 @@ TABLE1_SHEAR = _PAPER.shear_strength
 __all__ = [
     "ALIASES",
     "canonical_key",
+    "one_place",
     "parse_setting",
     "parse_values",
     "Angle",

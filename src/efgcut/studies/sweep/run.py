@@ -15,7 +15,7 @@ from pathlib import Path
 from ...cutting.results import csv_values
 from ...errors import EfgcutError, FolderError, OutputError
 from ...io.atomic import remove_stale_temporaries, write_json_atomic
-from ...io.folder import LOCK_FILE
+from ...io.folder import LOCK_FILE, check_folder_path
 from ...runner import Cancelled, claimed_folder, run_model, sweep_folder_above
 from ..grid import Sweep
 from .cluster import ClusterGone, connect, run_on_cluster
@@ -145,15 +145,18 @@ def run_sweep(
     on_progress=None,
     work: Callable[..., dict] = run_one,
     timings: dict | None = None,
+    on_note=None,
 ) -> list[dict]:
     """Run every pending case; returns the rows of results.csv. on_progress(counts) hears of the
-    cases total, done, failed, running and skipped as they change. work(settings, folder, vtk,
-    owner) runs one case in a worker and returns its record (`run_one`; a stand-in for a benchmark);
-    timings, if given, gets results_csv_s, the seconds spent maintaining results.csv."""
+    cases total, done, failed, running and skipped as they change; on_note(text) of damaged case
+    records discarded (those cases run again). work(settings, folder, vtk, owner) runs one case in
+    a worker and returns its record (`run_one`; a stand-in for a benchmark); timings, if given,
+    gets results_csv_s, the seconds spent maintaining results.csv."""
     out = Path(out)
     check_jobs(jobs)
     sweep.check_size()
-    root = sweep_folder_above(out.resolve().parent)
+    check_folder_path(out)
+    root = sweep_folder_above(Path(os.path.realpath(out)).parent)
     if root is not None:
         raise FolderError(
             f"--out {out}: is inside the sweep folder {root}, whose case folders that sweep manages. "
@@ -164,7 +167,7 @@ def run_sweep(
     try:
         with sweep_lock(out):
             remove_stale_temporaries(out)
-            cases = prepare_store(out, sweep)
+            cases = prepare_store(out, sweep, on_note)
             plan = _Plan(out, cases, jobs, vtk, retry_failed, work)
             try:
                 return plan.run(client, on_progress)
