@@ -145,16 +145,24 @@ def owned_run_folder(folder: Path, option: str = "--out", unique: bool = False) 
         check_run_folder(folder, option)  # again, under the lock: another run may have finished there
         owned = OwnedFolder(folder)
         owned.remove_recorded()
-        try:
+        with _unfinished_removed(owned, created, folder):
             yield owned
-        except OSError as err:
-            # results that cannot be written whole (a full disk) are no results: removed, and said where
+
+
+@contextmanager
+def _unfinished_removed(owned: OwnedFolder, created: bool, folder: Path) -> Iterator[None]:
+    """What the body wrote is removed if it fails: results that cannot be written whole (a full
+    disk) are no results, and the error says where; an interrupt (not an Exception) leaves nothing
+    either. Other errors leave the files for the caller's record."""
+    try:
+        yield
+    except OSError as err:
+        _remove_unfinished(owned, created)
+        raise _output_error(err, folder) from None
+    except BaseException as err:
+        if not isinstance(err, Exception):
             _remove_unfinished(owned, created)
-            raise _output_error(err, folder) from None
-        except BaseException as err:
-            if not isinstance(err, Exception):
-                _remove_unfinished(owned, created)
-            raise
+        raise
 
 
 def _remove_unfinished(owned: OwnedFolder, created: bool) -> None:
@@ -291,15 +299,8 @@ def claimed_folder(folder: Path, wanted: Callable[[], bool]) -> Iterator[OwnedFo
             time.sleep(CLAIM_POLL_S)
         else:
             owned = OwnedFolder(folder)
-            try:
+            with _unfinished_removed(owned, created, folder):
                 yield owned
-            except OSError as err:
-                _remove_unfinished(owned, created)
-                raise _output_error(err, folder) from None
-            except BaseException as err:
-                if not isinstance(err, Exception):
-                    _remove_unfinished(owned, created)
-                raise
             return
     yield None
 

@@ -34,15 +34,7 @@ def settings(
 
     given = bool(config or set_)
     case = make_case(**run_settings(config, set_ or [], {})[0])  # a bad setting is refused before any output
-    if write is not None:
-        writable_file(write, "--write")
-        from ..io.atomic import write_text_atomic
-
-        write_text_atomic(write, render())
-        say(f"wrote {write}")
-        return
-    if markdown:
-        sys.stdout.write(render())
+    if _reference_written(write, markdown, render):
         return
     t = Table(title="efgcut settings (TOML keys; --set KEY=VALUE)")
     for col in ("setting", "option", "unit", "default", "allowed", "meaning"):
@@ -58,6 +50,22 @@ def settings(
     console.print(d)
 
 
+def _reference_written(write: Path | None, markdown: bool, render) -> bool:
+    """--write FILE or --markdown of a generated reference (render() its Markdown): whether one
+    was asked for and done."""
+    if write is not None:
+        writable_file(write, "--write")
+        from ..io.atomic import write_text_atomic
+
+        write_text_atomic(write, render())
+        say(f"wrote {write}")
+        return True
+    if markdown:
+        sys.stdout.write(render())
+        return True
+    return False
+
+
 def materials(
     markdown: bool = typer.Option(False, "--markdown", help="Print the reference as Markdown (docs/materials.md)."),
     write: Path | None = typer.Option(None, "--write", help="Write the Markdown reference to this file."),
@@ -69,15 +77,7 @@ def materials(
     from ..materials_doc import listing
     from ..materials_doc import markdown as render
 
-    if write is not None:
-        writable_file(write, "--write")
-        from ..io.atomic import write_text_atomic
-
-        write_text_atomic(write, render())
-        say(f"wrote {write}")
-        return
-    if markdown:
-        sys.stdout.write(render())
+    if _reference_written(write, markdown, render):
         return
     for key, name, *values, table, source in listing():
         constants = "  ".join(f"{k} {v}" for k, v in zip(REQUIRED, values))
