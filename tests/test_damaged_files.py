@@ -95,6 +95,31 @@ def test_a_damaged_sweep_file_is_one_message_in_report_load_sweep_and_a_resume(c
         run_sweep(sweep_copy, _tiny_sweep(), jobs=1)
 
 
+CASES_EDITED = {
+    "emptied": lambda cases: [],
+    "a case duplicated": lambda cases: cases + cases[:1],
+    "a case removed": lambda cases: cases[1:],
+    "a case's setting changed": lambda cases: [{**cases[0], "settings": {**cases[0]["settings"], "rake_deg": 20.0}}]
+    + cases[1:],
+}
+
+
+@pytest.mark.parametrize("edit", list(CASES_EDITED))
+def test_report_refuses_a_list_of_cases_that_its_definition_does_not_give(capsys, sweep_copy, edit):
+    """As a resume does: results must not be shown under settings they are not of, nor a
+    results.csv emptied or doubled by a hand-edited sweep.json."""
+    path = sweep_copy / "sweep.json"
+    data = json.loads(path.read_text())
+    data["cases"] = CASES_EDITED[edit](data["cases"])
+    path.write_text(json.dumps(data))
+    table = (sweep_copy / "results.csv").read_bytes()
+    code, _, err = cli(capsys, "report", str(sweep_copy))
+    assert code == 2 and f"{path}:" in err and "is not the one its definition gives" in err, err
+    assert (sweep_copy / "results.csv").read_bytes() == table  # nothing rebuilt from it
+    with pytest.raises(FolderError, match="is not the one its definition gives"):
+        run_sweep(sweep_copy, _tiny_sweep(), jobs=1)
+
+
 # --- a case's summary.json and error.json -----------------------------------------------------
 
 SUMMARY_DAMAGE = {

@@ -26,7 +26,7 @@ from pathlib import Path
 
 from ..._version import __version__
 from ...cutting.results import CSV_COLUMNS, NUMBER_COLUMNS, csv_values, summary_problem
-from ...errors import FolderError
+from ...errors import EfgcutError, FolderError
 from ...io.atomic import is_temporary, naming, write_csv_atomic, write_json_atomic, write_text_atomic
 from ...io.folder import LOCK_FILE, exclusive_lock
 from ...runner import SWEEP_FILE
@@ -118,6 +118,32 @@ def read_sweep_file(out: Path) -> dict:
     return meta
 
 
+def _check_cases(path: Path, found: list, wanted: list) -> None:
+    if _normalise(found) != _normalise(wanted):
+        raise FolderError(
+            f"{path}: its list of cases is not the one its definition gives (edited by hand, or a "
+            "duplicated or missing case, or written by another efgcut version), so its results cannot be "
+            f"trusted to be that sweep's. Fix: restore {SWEEP_FILE} from a copy, or run the sweep into a new "
+            "--out folder"
+        )
+
+
+def check_cases_follow(out: Path, meta: dict) -> None:
+    """A read sweep.json's cases are the ones its definition gives, as a resume requires: a case
+    edited, duplicated or removed by hand would put results under settings they are not of."""
+    path = Path(out) / SWEEP_FILE
+    definition = meta["definition"]
+    try:
+        sweep = Sweep(base=definition.get("base", {}), axes=definition["axes"])
+        wanted = [{"id": case_id(s), "settings": s} for s in sweep.cases()]
+    except EfgcutError as err:
+        raise FolderError(
+            f"{path}: its definition does not give a sweep ({err}). Fix: restore {SWEEP_FILE} from a copy, or "
+            "run the sweep into a new --out folder"
+        ) from None
+    _check_cases(path, meta["cases"], wanted)
+
+
 def prepare_store(out: Path, sweep: Sweep, on_note=None) -> list[dict]:
     """Create or check the store (the caller holds its lock); returns [{'id', 'settings'}] for every
     case. on_note(text) hears of damaged case results discarded (their cases run again)."""
@@ -132,12 +158,7 @@ def prepare_store(out: Path, sweep: Sweep, on_note=None) -> list[dict]:
                 f"--out {out} holds a different sweep (axes {old['definition'].get('axes')}); "
                 "results are not mixed. Fix: use another folder, or repeat that sweep's command to resume it"
             )
-        if _normalise(old["cases"]) != _normalise(cases):
-            raise FolderError(
-                f"{path}: its list of cases is not the one its definition gives (edited by hand, or a "
-                "duplicated or missing case), so its results cannot be trusted to be that sweep's. Fix: "
-                f"restore {SWEEP_FILE} from a copy, or run the sweep into a new --out folder"
-            )
+        _check_cases(path, old["cases"], cases)
         _discard_damaged_results(out, old["cases"], on_note)
         return old["cases"]
     foreign = [p.name for p in out.iterdir() if p.name != LOCK_FILE and not is_temporary(p)]
@@ -320,6 +341,7 @@ def check_results_file(folder: Path) -> str:
             )
         return ""
     meta = read_sweep_file(folder)
+    check_cases_follow(folder, meta)
     damaged = [(c["id"], note) for c in meta["cases"] if (note := case_record(folder / "cases" / c["id"])[2])]
     if problem is None and not damaged:
         return ""
