@@ -99,8 +99,9 @@ CASES_EDITED = {
     "emptied": lambda cases: [],
     "a case duplicated": lambda cases: cases + cases[:1],
     "a case removed": lambda cases: cases[1:],
-    "a case's setting changed": lambda cases: [{**cases[0], "settings": {**cases[0]["settings"], "rake_deg": 20.0}}]
-    + cases[1:],
+    "a case's setting changed": lambda cases: (
+        [{**cases[0], "settings": {**cases[0]["settings"], "rake_deg": 20.0}}] + cases[1:]
+    ),
 }
 
 

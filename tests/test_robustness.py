@@ -994,6 +994,8 @@ def test_a_case_changed_without_validation_is_refused_when_built(update, setting
         ({"increment_mm": 0.05, "depth_mm": 0.1}, "increment_mm", "skip its formation"),
         ({"failure_length_mm": 1e-9}, "failure_length_mm", "finest cell"),
         ({"failure_length_mm": 1e-5, "nodes": 1200}, "failure_length_mm", "finest cell"),
+        ({"plane_spacing_mm": 1e-9}, "plane_spacing_mm", "finest cell"),
+        ({"plane_spacing_mm": 1e-6, "nodes": 300}, "plane_spacing_mm", "finest cell"),
     ],
 )
 def test_combinations_that_make_a_case_meaningless_are_refused_by_name(settings, setting, words):
@@ -1015,6 +1017,8 @@ def test_the_time_estimate_counts_the_chips_and_the_solver_is_checked_before_a_b
     one = resources.estimate(make_case())["hours"]
     assert resources.estimate(make_case(chips=5))["hours"] == pytest.approx(5 * one)
     assert resources.estimate(make_case(cut_length_mm=0.6))["hours"] == pytest.approx(3 * one)
+    # the same advance in a tenth of the default increment: ten times the increments
+    assert resources.estimate(make_case(increment_mm=0.00005))["hours"] == pytest.approx(10 * one)
     hours = resources.estimate(make_case(chips=100))["hours"]
     with pytest.raises(ResourceError, match="100 chip"):
         check_resources(make_case(chips=100, max_hours=hours / 2))

@@ -210,6 +210,42 @@ def test_a_full_disk_names_the_file_and_removes_the_unfinished_run(
     assert (sorted(p.name for p in out.iterdir()) == [".lock"]) if existing else not out.exists()
 
 
+@pytest.mark.parametrize(
+    "target, file",
+    [
+        ("efgcut.io.folder.os.pwrite", ".lock"),
+        ("efgcut.studies.sweep.store.write_json_atomic", "sweep.json"),
+        ("efgcut.studies.sweep.store.os.write", "events.log"),
+    ],
+)
+def test_a_full_disk_as_a_sweep_starts_names_the_file_and_leaves_no_folder(capsys, tmp_path, monkeypatch, target, file):
+    """The writes before any case (the lock's holder line, the definition, the first event)."""
+    import importlib
+
+    monkeypatch.setattr(sweep_run, "run_locally", serial)
+    module, name = target.rsplit(".", 1)
+    if module.endswith(".os"):
+        real = getattr(os, name)
+
+        def write(fd, *args, **kwargs):  # only the file under test is on a full disk
+            if os.readlink(f"/proc/self/fd/{fd}").endswith(file):
+                raise ENOSPC
+            return real(fd, *args, **kwargs)
+
+        monkeypatch.setattr(os, name, write)
+    else:
+
+        def fail(*args, **kwargs):
+            raise ENOSPC
+
+        monkeypatch.setattr(importlib.import_module(module), name, fail)
+    out = tmp_path / "s"
+    code, _, err = cli(capsys, "sweep", "--fibre-angle", "60,90", *TINY_ARGS, "--jobs", "1", "--out", str(out))
+    assert code == 2 and "No space left on device" in err and f"{out / file}" in err, err
+    assert "Traceback" not in err
+    assert not out.exists() or (out / "sweep.json").exists()  # no folder holding only a lock
+
+
 def test_a_full_disk_stops_a_sweep_resumably_without_failing_the_case(capsys, tmp_path, monkeypatch):
     import efgcut.io.plots as plots
 

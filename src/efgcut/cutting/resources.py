@@ -87,6 +87,9 @@ def _node_bounds(settings: tuple) -> tuple[float, float]:
     return fewest, most
 
 
+_DEFAULT_INCREMENT_MM = CuttingCase.model_fields["increment_mm"].default
+
+
 def estimate(case: CuttingCase) -> dict:
     """Nodes, integration points, peak memory (MB) and run time (h) expected of a case."""
     nodes, most = estimated_nodes(case)
@@ -101,6 +104,8 @@ def estimate(case: CuttingCase) -> dict:
         * support
         * (nodes / DEFAULT_NODES) ** 1.2
         * (case.quadrature_order**2 / 4.0) ** 0.7
+        # each increment is a solve at least: the same advance in finer steps costs in proportion
+        * (_DEFAULT_INCREMENT_MM / case.increment_mm)
     )
     return {
         "nodes": nodes,

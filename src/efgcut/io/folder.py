@@ -23,7 +23,7 @@ from contextlib import contextmanager
 from pathlib import Path
 
 from ..errors import FolderError
-from .atomic import is_temporary, remove_stale_temporaries, write_text_atomic
+from .atomic import is_temporary, naming, remove_stale_temporaries, write_text_atomic
 
 LOCK_FILE = ".lock"
 RECORD_FILE = ".efgcut-files"
@@ -71,8 +71,9 @@ def exclusive_lock(folder: Path, busy: Callable[[str], Exception]) -> Iterator[N
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
             raise busy(_holder(fd)) from None
-        os.ftruncate(fd, 0)
-        os.pwrite(fd, f"pid {os.getpid()}, started {time.strftime('%Y-%m-%d %H:%M:%S')}\n".encode(), 0)
+        with naming(Path(folder) / LOCK_FILE):  # a full disk names the lock it could not write
+            os.ftruncate(fd, 0)
+            os.pwrite(fd, f"pid {os.getpid()}, started {time.strftime('%Y-%m-%d %H:%M:%S')}\n".encode(), 0)
         yield
     finally:
         os.close(fd)

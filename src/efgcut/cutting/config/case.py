@@ -836,6 +836,15 @@ def _check_failure_length(c: CuttingCase) -> None:
     """A failure length below the cloud's resolution averages nothing (and its auxiliary grid would
     not fit in memory): refused against the finest cell the cloud will have (pure arithmetic on the
     settings: `config.grid.finest_spacing` counts grid lines, it builds no cloud)."""
+    if c.plane_spacing_mm is not None and c.plane_spacing_mm < finest_spacing(c) / MAX_CELLS_PER_FAILURE_LENGTH:
+        # points closer than the field resolves repeat one value, a million of them for 1 nm
+        h = finest_spacing(c)
+        _bad(
+            "plane_spacing_mm",
+            f"{c.plane_spacing_mm:g} mm is below a {MAX_CELLS_PER_FAILURE_LENGTH}th of the cloud's finest cell "
+            f"({h:.3g} mm at nodes {c.nodes:,}): the cutting plane's points would repeat the same stresses",
+            f"use at least {h / MAX_CELLS_PER_FAILURE_LENGTH:.3g} mm, or leave it unset (depth / 10)",
+        )
     if c.failure_model != "nonlocal":
         return
     h = finest_spacing(c)

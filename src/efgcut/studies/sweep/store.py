@@ -167,7 +167,8 @@ def prepare_store(out: Path, sweep: Sweep, on_note=None) -> list[dict]:
             f"--out {out} is not empty and holds no sweep ({', '.join(sorted(foreign)[:5])}). "
             "Fix: use a new or empty folder"
         )
-    write_json_atomic(path, {"efgcut_version": __version__, "definition": definition, "cases": cases})
+    with naming(path):
+        write_json_atomic(path, {"efgcut_version": __version__, "definition": definition, "cases": cases})
     return cases
 
 
@@ -267,11 +268,13 @@ def event(out: Path, text: str) -> None:
     """One line of the sweep's events log: who started and finished which case (a single small
     O_APPEND write, so lines of concurrent workers never interleave)."""
     line = f"{time.strftime('%Y-%m-%d %H:%M:%S')} pid {os.getpid()} {text}\n".encode()
-    fd = os.open(Path(out) / EVENTS_FILE, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
-    try:
-        os.write(fd, line)
-    finally:
-        os.close(fd)
+    path = Path(out) / EVENTS_FILE
+    with naming(path):
+        fd = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
+        try:
+            os.write(fd, line)
+        finally:
+            os.close(fd)
 
 
 def case_status(out: Path, cid: str) -> str:
