@@ -9,6 +9,7 @@ import sys
 import typer
 
 from ..errors import EfgcutError, Interrupted
+from .calibrate import calibrate
 from .output import error, kept_on_interrupt, reset_interrupt_note
 from .run import run
 from .settings import settings, version
@@ -22,7 +23,7 @@ app = typer.Typer(
     help="efgcut: Element-Free Galerkin simulation of orthogonal cutting of fibre composites.",
 )
 # in this order in `efgcut --help`
-for command in (verify, bench, run, sweep, report, settings, version):
+for command in (verify, bench, run, sweep, report, calibrate, settings, version):
     app.command()(command)
 
 

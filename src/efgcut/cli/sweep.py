@@ -57,7 +57,7 @@ def sweep(
     if folder is None:
         digest = hashlib.sha1(json.dumps(definition.definition(), sort_keys=True).encode()).hexdigest()[:8]
         folder = Path("sweeps") / f"{study or 'sweep'}-{digest}"
-    with _progress_bar() as show:
+    with progress_bar() as show:
         rows = run_sweep(
             folder, definition, jobs=jobs, scheduler=scheduler, vtk=vtk, retry_failed=retry_failed, on_progress=show
         )
@@ -69,12 +69,12 @@ def _settings_text(settings: dict) -> str:
 
 
 @contextmanager
-def _progress_bar():
-    """The sweep's progress bar, as the on_progress callback of run_sweep."""
+def progress_bar(label: str = "sweep"):
+    """The sweep's progress bar, as the on_progress callback of run_sweep (label: its name)."""
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
     columns = [
-        TextColumn("[bold]sweep"),
+        TextColumn(f"[bold]{label}"),
         BarColumn(),
         TextColumn("{task.fields[counts]}", markup=False),
         TimeElapsedColumn(),
@@ -111,19 +111,30 @@ def _print_outcome(rows: list[dict], folder: Path) -> None:
         raise typer.Exit(1)
 
 
-def report(folder: Path = typer.Argument(..., help="A sweep's results folder.")) -> None:
-    """Figures, a Markdown report and a self-contained HTML page from a sweep folder."""
+def report(
+    folder: Path = typer.Argument(..., help="A sweep's results folder."),
+    measured: Path | None = typer.Option(
+        None, "--measured", help="CSV of measured forces to draw and compare (format: docs/calibration.md)."
+    ),
+) -> None:
+    """Figures, a Markdown report and a self-contained HTML page from a sweep folder; with
+    --measured, the measured forces beside the predicted ones and a table of prediction errors."""
     from ..studies import build_report
-    from ..studies.sweep import check_results_file
+    from ..studies.measured import read_measured
+    from ..studies.sweep import check_results_file, read_sweep_file
 
     on_interrupt(
         "The sweep's results are kept; its report/ folder may hold some of the new figures beside the old "
         "report (each file whole). Repeat the same command to write the report whole"
     )
     note = check_results_file(folder)
+    points = None
+    if measured is not None:
+        base = read_sweep_file(folder)["definition"].get("base", {}) if (folder / "sweep.json").exists() else {}
+        points = read_measured(measured, base)
     if note:
         say(note)
-    out = build_report(folder)
+    out = build_report(folder, points, measured.name if measured else "")
     say(f"wrote {len(out['figures'])} figure(s), report.md and report.html in {out['folder']}")
     for rake, lines in out["tables"]:
         t = Table(title=f"rake {rake:g} deg (N/mm)")
@@ -132,3 +143,18 @@ def report(folder: Path = typer.Argument(..., help="A sweep's results folder."))
         for line in lines:
             t.add_row(*(escape(str(x)) for x in line))
         console.print(t)
+    if out["errors"]:
+        _print_errors(out["errors"])
+
+
+def _print_errors(errors: dict) -> None:
+    from ..studies.report import SUMMARY_HEAD
+
+    t = Table(title="prediction errors of the peak cutting force by source (report.md has every point)")
+    for h in SUMMARY_HEAD:
+        t.add_column(h, justify="right")
+    for line in errors["summary"]:
+        t.add_row(*(escape(str(x)) for x in line))
+    console.print(t)
+    for p in errors["unmatched"]:
+        say(f"note: no finished case of the sweep is the case of {p.source!r} {p.label()} (line {p.line})")

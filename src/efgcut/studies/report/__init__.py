@@ -8,6 +8,7 @@ in their paper (efgcut.data/paper_reported.csv) are marked where a rake and fibr
     rows      reading results.csv and the paper's forces; sorting and grouping the cases
     figures   the figures (matplotlib Figures, or PNG bytes)
     tables    the tables per rake
+    errors    the prediction errors against measured forces (`efgcut report DIR --measured FILE`)
     render    report.md and report.html from the report's parts
 """
 
@@ -18,6 +19,8 @@ from pathlib import Path
 
 from ...errors import EfgcutError
 from ...io.atomic import write_bytes_atomic, write_text_atomic
+from ..measured import MeasuredPoint, paper_points
+from .errors import ERROR_HEAD, SUMMARY_HEAD, point_settings, prediction_errors
 from .figures import (
     convergence_figure,
     convergence_plot,
@@ -28,11 +31,13 @@ from .figures import (
     steady_figure,
     steady_plot,
 )
-from .render import Report, html_page, markdown
+from .render import Report, Section, html_page, markdown
 from .rows import SOURCE, done_rows, has_mean_forces, paper_reference, read_results, swept_axes, with_defaults
 from .tables import HEAD, STEADY_HEAD, tables
 
 __all__ = [
+    "ERROR_HEAD",
+    "SUMMARY_HEAD",
     "HEAD",
     "SOURCE",
     "STEADY_HEAD",
@@ -44,6 +49,7 @@ __all__ = [
     "forces_plot",
     "has_mean_forces",
     "paper_reference",
+    "prediction_errors",
     "read_results",
     "sensitivity_figure",
     "sensitivity_plot",
@@ -54,11 +60,12 @@ __all__ = [
 ]
 
 
-def _figures(done: list[dict], ref: dict, swept: list[str]) -> dict[str, bytes]:
-    """forces.png, steady_forces.png when the cases cut consecutive chips, and sensitivity and
-    node-convergence figures for whichever of d_max, weight and nodes the sweep varies."""
+def _figures(done: list[dict], ref: dict, swept: list[str], measured=()) -> dict[str, bytes]:
+    """forces.png (with the measured forces, (source, rake, theta, Fc), where given),
+    steady_forces.png when the cases cut consecutive chips, and sensitivity and node-convergence
+    figures for whichever of d_max, weight and nodes the sweep varies."""
     beside_theta = [k for k in swept if k not in ("rake_deg", "fibre_angle_deg")]
-    figures = {"forces.png": forces_figure(done, ref, beside_theta)}
+    figures = {"forces.png": forces_figure(done, ref, beside_theta, measured)}
     if has_mean_forces(done):
         figures["steady_forces.png"] = steady_figure(done, ref, beside_theta)
     for key, name in (("d_max", "sensitivity_dmax.png"), ("weight", "sensitivity_weight.png")):
@@ -88,11 +95,31 @@ def _paragraphs(rows: list[dict], done: list[dict], failed: list[dict], swept: l
     ]
 
 
-def build_report(folder: Path) -> dict:
-    """Write FOLDER/report/: the figures (see _figures), report.md and a self-contained report.html.
-    Returns {'figures': names, 'tables': tables(...) in HEAD's columns, 'report_tables' and
-    'columns': the tables of report.md (with STEADY_HEAD's columns when there are mean forces) and
-    their head, 'folder': the report folder}."""
+def _error_sections(errors: dict, file_name: str) -> list[Section]:
+    text = (
+        f"Each measured point ({file_name}, and the paper's stated forces as one more source) against the "
+        "finished cases that are its case (every setting the point gives has the case's value; 'sweep case' "
+        "names the case's other swept settings). Error = (predicted - measured) / measured, of the first "
+        "chip's peak force."
+    )
+    return [
+        Section("Prediction errors", text, ERROR_HEAD, errors["lines"]),
+        Section(
+            "Prediction errors by source",
+            "Mean absolute and worst (largest in magnitude, with its sign) relative error of the cutting force.",
+            SUMMARY_HEAD,
+            errors["summary"],
+        ),
+    ]
+
+
+def build_report(folder: Path, measured: list[MeasuredPoint] | None = None, measured_name: str = "") -> dict:
+    """Write FOLDER/report/: the figures (see _figures), report.md and a self-contained report.html;
+    with measured points, these drawn in forces.png and the prediction errors (with the paper's
+    stated forces as one more source) as two more tables. Returns {'figures': names, 'tables':
+    tables(...) in HEAD's columns, 'report_tables' and 'columns': the tables of report.md (with
+    STEADY_HEAD's columns when there are mean forces) and their head, 'errors': prediction_errors(...)
+    or None, 'folder': the report folder}."""
     folder = Path(folder)
     rows = read_results(folder)
     meta_path = folder / "sweep.json"
@@ -102,7 +129,13 @@ def build_report(folder: Path) -> dict:
         raise EfgcutError(f"{folder}: no finished case to report on ({len(rows)} cases, none done)")
     ref = paper_reference()
     swept = swept_axes(done, list(definition.get("axes", [])) or None)
-    figures = _figures(done, ref, swept)
+    base = definition.get("base")
+    errors, drawn = None, ()
+    if measured is not None:
+        points = list(measured) + paper_points()
+        errors = prediction_errors(done, points, swept, base)
+        drawn = [(p.source, *_rake_theta(p, base), p.fc) for p in measured]
+    figures = _figures(done, ref, swept, drawn)
     report_dir = folder / "report"
     for name, data in figures.items():
         write_bytes_atomic(report_dir / name, data)
@@ -118,7 +151,20 @@ def build_report(folder: Path) -> dict:
         tables=wide,
         columns=head,
         failed=[(r["case_id"], r["error"]) for r in failed],
+        sections=_error_sections(errors, measured_name) if errors else [],
     )
     write_text_atomic(report_dir / "report.md", markdown(report))
     write_text_atomic(report_dir / "report.html", html_page(report))
-    return {"figures": list(figures), "tables": tabs, "report_tables": wide, "columns": head, "folder": str(report_dir)}
+    return {
+        "figures": list(figures),
+        "tables": tabs,
+        "report_tables": wide,
+        "columns": head,
+        "errors": errors,
+        "folder": str(report_dir),
+    }
+
+
+def _rake_theta(point: MeasuredPoint, base: dict | None) -> tuple[float, float]:
+    s = point_settings(point, base)
+    return float(s["rake_deg"]), float(s["fibre_angle_deg"])

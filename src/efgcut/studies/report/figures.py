@@ -34,8 +34,24 @@ def png(fig) -> bytes:
     return buf.getvalue()
 
 
-def _per_rake(rows, ref, others, draw, ylabel: str, title: str) -> Figure:
-    """One panel per rake angle with the paper's stated cutting forces as stars; in each,
+#: Markers of the measured forces, one per source.
+MEASURED_MARKERS = ("D", "^", "v", "P", "X", "h", "<", ">")
+
+
+def _draw_measured(ax, rake: float, measured) -> None:
+    """The measured cutting forces at this rake, a marker per source: measured holds
+    (source, rake, theta, Fc) tuples."""
+    sources = list(dict.fromkeys(m[0] for m in measured))
+    for i, source in enumerate(sources):
+        pts = sorted((t, fc) for src, rk, t, fc in measured if src == source and rk == rake)
+        if pts:
+            marker = MEASURED_MARKERS[i % len(MEASURED_MARKERS)]
+            ax.plot(*zip(*pts), marker, color="0.2", mfc="none", ms=8, ls="none", label=f"measured $F_c$: {source}")
+
+
+def _per_rake(rows, ref, others, draw, ylabel: str, title: str, measured=()) -> Figure:
+    """One panel per rake angle with the paper's stated cutting forces as stars and the measured
+    cutting forces (source, rake, theta, Fc) as open markers, one per source; in each,
     draw(ax, th, sel, tag, colour) once per combination of the other swept settings (others;
     inferred from rows when None), with its cases sorted by fibre angle."""
     rows = with_defaults(rows)
@@ -53,6 +69,7 @@ def _per_rake(rows, ref, others, draw, ylabel: str, title: str) -> Figure:
         pts = sorted((t, v) for (rk, t), v in ref.items() if rk == rake)
         if pts:
             ax.plot(*zip(*pts), "k*", ms=11, label="paper's EFG $F_c$ (text)")
+        _draw_measured(ax, rake, measured)
         ax.set_title(f"rake {rake:g}°")
         ax.set_xlabel("fibre angle θ (deg)")
         ax.grid(alpha=0.3)
@@ -62,10 +79,11 @@ def _per_rake(rows, ref, others, draw, ylabel: str, title: str) -> Figure:
     return fig
 
 
-def forces_plot(rows, ref, others=None) -> Figure:
+def forces_plot(rows, ref, others=None, measured=()) -> Figure:
     """Peak Fc and Ft against fibre angle, one panel per rake angle, one pair of lines per
     combination of the other swept settings (others; inferred from rows when None), with the
-    paper's stated cutting forces as stars."""
+    paper's stated cutting forces as stars and measured ones ((source, rake, theta, Fc)) as open
+    markers."""
 
     def draw(ax, th, sel, tag, colour):
         ax.plot(
@@ -84,12 +102,12 @@ def forces_plot(rows, ref, others=None) -> Figure:
             label=f"$F_t$ {tag}" if tag else "efgcut $F_t$ (peak)",
         )
 
-    return _per_rake(rows, ref, others, draw, "peak force (N/mm)", f"Stars: {SOURCE}")
+    return _per_rake(rows, ref, others, draw, "peak force (N/mm)", f"Stars: {SOURCE}", measured)
 
 
-def forces_figure(rows, ref, others=None) -> bytes:
+def forces_figure(rows, ref, others=None, measured=()) -> bytes:
     """forces_plot as PNG bytes."""
-    return png(forces_plot(rows, ref, others))
+    return png(forces_plot(rows, ref, others, measured))
 
 
 def steady_plot(rows, ref, others=None) -> Figure:

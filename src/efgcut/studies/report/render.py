@@ -8,6 +8,16 @@ from dataclasses import dataclass, field
 
 
 @dataclass(frozen=True)
+class Section:
+    """A titled table after the per-rake tables, with a paragraph above it."""
+
+    title: str
+    text: str
+    columns: list[str]
+    lines: list[list[str]]
+
+
+@dataclass(frozen=True)
 class Report:
     """What a report says: its title, the paragraphs above the figures, the figures (PNG bytes by
     file name), the tables per rake with their columns, and the failed cases (id, error)."""
@@ -18,6 +28,7 @@ class Report:
     tables: list[tuple[float, list[list[str]]]]
     columns: list[str]
     failed: list[tuple[str, str]] = field(default_factory=list)
+    sections: list[Section] = field(default_factory=list)
 
 
 def markdown(report: Report) -> str:
@@ -31,6 +42,16 @@ def markdown(report: Report) -> str:
         md += [f"## Rake {rake:g} deg", "", "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
         md += ["| " + " | ".join(line) + " |" for line in lines]
         md.append("")
+    for sec in report.sections:
+        md += [
+            f"## {sec.title}",
+            "",
+            sec.text,
+            "",
+            "| " + " | ".join(sec.columns) + " |",
+            "|" + "---|" * len(sec.columns),
+        ]
+        md += ["| " + " | ".join(cell.replace("|", "/") for cell in line) + " |" for line in sec.lines] + [""]
     if report.failed:
         md += ["## Failed cases", ""] + [f"- `{cid}`: {error}" for cid, error in report.failed] + [""]
     return "\n".join(md)
@@ -56,6 +77,11 @@ def html_page(report: Report) -> str:
         head = "".join(f"<th>{h}</th>" for h in report.columns)
         page.append(f"<h2>Rake {rake:g} deg</h2><table><tr>{head}</tr>")
         page += ["<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in line) + "</tr>" for line in lines]
+        page.append("</table>")
+    for sec in report.sections:
+        head = "".join(f"<th>{html.escape(h)}</th>" for h in sec.columns)
+        page.append(f"<h2>{html.escape(sec.title)}</h2><p>{html.escape(sec.text)}</p><table><tr>{head}</tr>")
+        page += ["<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in line) + "</tr>" for line in sec.lines]
         page.append("</table>")
     if report.failed:
         items = "".join(f"<li>{html.escape(cid)}: {html.escape(error)}</li>" for cid, error in report.failed)
