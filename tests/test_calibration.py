@@ -72,31 +72,37 @@ def test_the_fitted_case_file_is_one_that_run_and_sweep_take(tmp_path):
     assert [c["failure_length_mm"] for c in sweep.cases()] == [0.0375, 0.0375]
 
 
-def test_an_evaluation_is_a_resumable_sweep_and_its_cases_are_found_again(tmp_path):
-    points = [point(fibre_angle_deg=45.0, fc=25.0)]
-    p = parameter("failure_length_mm", (0.04, 0.06), TINY, points)
-    first = calibrate(tmp_path / "c", TINY, points, [p], jobs=1, max_evaluations=2, loo=False)
-    evaluations = sorted((tmp_path / "c" / EVALUATIONS).iterdir())
+def test_an_evaluation_is_a_resumable_sweep_and_its_cases_are_found_again(tmp_path, capsys):
+    measured = tmp_path / "m.csv"
+    measured.write_text("theta,Fc_N_per_mm,source\n45,25,test\n")
+    out = tmp_path / "c"
+    args = ["--measured", str(measured), "--parameter", "failure_length_mm", "--bounds", "0.04,0.06"]
+    args += ["--nodes", "400", "--rake", "0", "--jobs", "1", "--max-evaluations", "2", "--out", str(out)]
+    code, text, err = cli(capsys, "calibrate", *args)
+    assert code == 0, err
+    first = json.loads((out / CALIBRATION_FILE).read_text())
+    assert first["status"] == "done" and "no leave-one-out errors" in text
+    evaluations = sorted((out / EVALUATIONS).iterdir())
     assert len(evaluations) == first["fit"]["evaluations"] == 2
     for folder in evaluations:  # each a sweep store with its one case done
         assert (folder / "sweep.json").exists() and "done" in (folder / "results.csv").read_text()
     # the fitted value's forces are those of a run at that value
     fitted = first["fitted"]["failure_length_mm"]
+    assert f"fitted failure_length_mm = {fitted:g}" in text
     direct = efgcut.simulate(**TINY, fibre_angle_deg=45.0, failure_length_mm=fitted)
     assert first["residuals"][0]["predicted_Fc"] == pytest.approx(direct.peak_cutting_force, rel=1e-9)
     assert first["residuals"][0]["error_Fc"] == pytest.approx((direct.peak_cutting_force - 25.0) / 25.0)
+    assert load_config(out / FITTED_FILE) == {**TINY, "failure_length_mm": fitted}
     # repeated: every case is read from the cache, none runs again
     events = {f: (f / "events.log").read_text() for f in evaluations}
-    again = calibrate(tmp_path / "c", TINY, points, [p], jobs=1, max_evaluations=2, loo=False)
-    assert again["fitted"] == first["fitted"]
+    code, again, err = cli(capsys, "calibrate", *args)
+    assert code == 0 and json.loads((out / CALIBRATION_FILE).read_text())["fitted"] == first["fitted"]
     assert {f: (f / "events.log").read_text() for f in evaluations} == events
-    toml = load_config(tmp_path / "c" / FITTED_FILE)
-    assert toml == {**TINY, "failure_length_mm": fitted}
     # another calibration in the same folder is refused
+    points = [point(line=2, fibre_angle_deg=45.0, fc=25.0)]
     other = parameter("failure_length_mm", (0.03, 0.06), TINY, points)
     with pytest.raises(EfgcutError, match="holds a different calibration"):
-        calibrate(tmp_path / "c", TINY, points, [other], jobs=1, max_evaluations=2, loo=False)
-    assert json.loads((tmp_path / "c" / CALIBRATION_FILE).read_text())["status"] == "done"
+        calibrate(out, TINY, points, [other], jobs=1, max_evaluations=2, loo=False)
 
 
 def test_cli_calibrate_refuses_bad_input_before_any_work(tmp_path, capsys):

@@ -114,7 +114,6 @@ def _table(title: str, rows: list[dict], fitted: bool) -> Table:
     for col in (
         "line",
         "case",
-        "source",
         "Fc measured",
         "Fc predicted",
         "error %",
@@ -130,7 +129,6 @@ def _table(title: str, rows: list[dict], fitted: bool) -> Table:
         cells = [
             str(r["line"]),
             case,
-            r["source"],
             _num(r["measured_Fc"]),
             _num(r["predicted_Fc"]),
             _pct(r["error_Fc"]),
@@ -160,6 +158,8 @@ def _print(result: dict, folder: Path) -> None:
             f"leave-one-out prediction error of Fc: mean absolute {100 * s['mean_abs']:.1f} %, "
             f"worst {100 * s['worst']:+.1f} %"
         )
+    else:
+        say("no leave-one-out errors: they need two measured points or more")
     say(
         f"wrote {folder / 'fitted.toml'} (efgcut run --config / efgcut sweep --config) and "
         f"{folder / 'calibration.json'}"
