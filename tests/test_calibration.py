@@ -164,6 +164,24 @@ def test_noisy_data_gives_a_non_zero_leave_one_out_error(tmp_path):
     loo = result["leave_one_out"]
     assert [r["line"] for r in loo] == [2, 3, 4]
     assert result["leave_one_out_summary"]["mean_abs"] > 0.02
-    # each held-out point is predicted at the value fitted to the other two
-    for r in loo:
-        assert r["fitted"]["failure_length_mm"] != result["fitted"]["failure_length_mm"] or r["error_Fc"] != 0
+    # a held-out point is predicted at the value fitted to the other two: a run at that value
+    r = loo[0]
+    direct = efgcut.simulate(**{**BASE, **r["fitted"]}, fibre_angle_deg=15.0)
+    assert r["predicted_Fc"] == pytest.approx(direct.peak_cutting_force, rel=1e-9)
+    assert r["error_Fc"] == pytest.approx((direct.peak_cutting_force - points[0].fc) / points[0].fc)
+
+
+def test_two_parameters_are_fitted_together_within_their_bounds(tmp_path):
+    points = [point(line=2, fibre_angle_deg=45.0, fc=25.0)]
+    params = [
+        parameter("failure_length_mm", (0.04, 0.06), TINY, points),
+        parameter("friction", (0.3, 0.7), TINY, points),
+    ]
+    result = calibrate(tmp_path / "c", TINY, points, params, jobs=1, max_evaluations=3, loo=False)
+    fitted = result["fitted"]
+    assert set(fitted) == {"failure_length_mm", "friction"}
+    assert 0.04 <= fitted["failure_length_mm"] <= 0.06 and 0.3 <= fitted["friction"] <= 0.7
+    values = [tuple(e["values"].values()) for e in result["evaluations"]]
+    assert len(values) == len(set(values)) == result["fit"]["evaluations"] >= 2  # each value evaluated once
+    assert (0.05, 0.5) in values  # Powell starts from the base case's values
+    assert load_config(tmp_path / "c" / FITTED_FILE) == {**TINY, **fitted}
