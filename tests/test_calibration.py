@@ -160,8 +160,10 @@ def test_forces_computed_at_a_known_failure_length_are_fitted_back_from_another_
 def test_noisy_data_gives_a_non_zero_leave_one_out_error(tmp_path):
     points = synthetic_points(0.05, [15.0, 45.0, 90.0], BASE, noise=[1.15, 0.9, 1.05])
     p = parameter("failure_length_mm", (0.03, 0.08), BASE, points)
-    result = calibrate(tmp_path / "c", BASE, points, [p], jobs=1, tolerance=0.01)
+    heard = []
+    result = calibrate(tmp_path / "c", BASE, points, [p], jobs=1, tolerance=0.01, on_held_out=heard.append)
     loo = result["leave_one_out"]
+    assert heard == loo  # each held-out point told as it is known
     assert [r["line"] for r in loo] == [2, 3, 4]
     assert result["leave_one_out_summary"]["mean_abs"] > 0.02
     # a held-out point is predicted at the value fitted to the other two: a run at that value

@@ -76,6 +76,14 @@ def calibrate(
                 highlight=False,
             )
 
+        def held_out(row: dict) -> None:
+            values = ", ".join(f"{k} = {v:g}" for k, v in row["fitted"].items())
+            say(
+                f"  left out line {row['line']} ({_case(row['settings'])}): fitted to the others {values}; "
+                f"predicted Fc {row['predicted_Fc']:.2f} against {row['measured_Fc']:g} N/mm "
+                f"({_pct(row['error_Fc'])} %)"
+            )
+
         result = run_calibration(
             folder,
             base,
@@ -88,6 +96,7 @@ def calibrate(
             loo=loo,
             on_progress=show,
             on_evaluation=heard,
+            on_held_out=held_out,
         )
     _print(result, folder)
 
@@ -109,6 +118,10 @@ def _num(value) -> str:
     return "" if value is None else f"{value:.2f}"
 
 
+def _case(settings: dict) -> str:
+    return ", ".join(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}" for k, v in settings.items())
+
+
 def _table(title: str, rows: list[dict], fitted: bool) -> Table:
     t = Table(title=title)
     for col in (
@@ -125,10 +138,9 @@ def _table(title: str, rows: list[dict], fitted: bool) -> Table:
     if fitted:
         t.add_column("fitted on the others")
     for r in rows:
-        case = ", ".join(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}" for k, v in r["settings"].items())
         cells = [
             str(r["line"]),
-            case,
+            _case(r["settings"]),
             _num(r["measured_Fc"]),
             _num(r["predicted_Fc"]),
             _pct(r["error_Fc"]),

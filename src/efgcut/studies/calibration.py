@@ -317,9 +317,10 @@ def point_rows(evaluator: Evaluator, indices: list[int], values: dict) -> list[d
 
 
 def leave_one_out(
-    evaluator: Evaluator, max_evaluations: int = MAX_EVALUATIONS, tolerance: float = TOLERANCE
+    evaluator: Evaluator, max_evaluations: int = MAX_EVALUATIONS, tolerance: float = TOLERANCE, on_held_out=None
 ) -> list[dict]:
-    """Each point predicted by the fit to all the others: its row at those values, with them."""
+    """Each point predicted by the fit to all the others: its row at those values, with them;
+    on_held_out(row) hears of each as it is known."""
     n = len(evaluator.points)
     out = []
     for i in range(n):
@@ -327,6 +328,8 @@ def leave_one_out(
         result = fit(evaluator, others, max_evaluations, tolerance)
         row = point_rows(evaluator, [i], result["values"])[0]
         out.append({**row, "fitted": result["values"], "fit_evaluations": result["evaluations"]})
+        if on_held_out:
+            on_held_out(out[-1])
     return out
 
 
@@ -391,6 +394,7 @@ def calibrate(
     loo: bool = True,
     on_progress=None,
     on_evaluation=None,
+    on_held_out=None,
 ) -> dict:
     """Fit params to the points (see the module's docstring); writes calibration.json and
     fitted.toml in folder and returns what calibration.json holds."""
@@ -421,7 +425,7 @@ def calibrate(
             "residual_summary": error_summary([r["error_Fc"] for r in rows]),
         }
         if loo and len(points) > 1:
-            held_out = leave_one_out(ev, max_evaluations, tolerance)
+            held_out = leave_one_out(ev, max_evaluations, tolerance, on_held_out)
             out["leave_one_out"] = held_out
             out["leave_one_out_summary"] = error_summary([r["error_Fc"] for r in held_out])
         out["evaluations"] = ev.log
