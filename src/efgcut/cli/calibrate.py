@@ -67,23 +67,6 @@ def calibrate(
     folder = out_path(out) or default_folder(definition(base, params, points, tolerance))
     on_interrupt(f"The finished cases are kept in {folder}; repeat the same command to resume the calibration")
     with progress_bar("calibrate") as show:
-
-        def heard(entry: dict) -> None:
-            values = ", ".join(f"{k} = {v:g}" for k, v in entry["values"].items())
-            console.print(
-                f"  {values}: RMS relative error of Fc {100 * entry['rms']:.2f} % over {entry['points']} point(s)",
-                markup=False,
-                highlight=False,
-            )
-
-        def held_out(row: dict) -> None:
-            values = ", ".join(f"{k} = {v:g}" for k, v in row["fitted"].items())
-            say(
-                f"  left out line {row['line']} ({_case(row['settings'])}): fitted to the others {values}; "
-                f"predicted Fc {row['predicted_Fc']:.2f} against {row['measured_Fc']:g} N/mm "
-                f"({_pct(row['error_Fc'])} %)"
-            )
-
         result = run_calibration(
             folder,
             base,
@@ -95,10 +78,25 @@ def calibrate(
             tolerance=tolerance,
             loo=loo,
             on_progress=show,
-            on_evaluation=heard,
-            on_held_out=held_out,
+            on_evaluation=_heard,
+            on_held_out=_held_out,
         )
     _print(result, folder)
+
+
+def _heard(entry: dict) -> None:
+    """One line per evaluation: the value and the RMS relative error of Fc."""
+    values = ", ".join(f"{k} = {v:g}" for k, v in entry["values"].items())
+    say(f"  {values}: RMS relative error of Fc {100 * entry['rms']:.2f} % over {entry['points']} point(s)")
+
+
+def _held_out(row: dict) -> None:
+    """One line per held-out point of the leave-one-out phase, as it is known."""
+    values = ", ".join(f"{k} = {v:g}" for k, v in row["fitted"].items())
+    say(
+        f"  left out line {row['line']} ({_case(row['settings'])}): fitted to the others {values}; "
+        f"predicted Fc {row['predicted_Fc']:.2f} against {row['measured_Fc']:g} N/mm ({_pct(row['error_Fc'])} %)"
+    )
 
 
 def _bounds(text: str) -> tuple[float, float]:
