@@ -163,6 +163,7 @@ def test_report_with_measured_points_draws_them_and_adds_the_error_tables(tmp_pa
     assert sources == {"Nayak 2005", "lab", PAPER_SOURCE}  # the paper's stated values: one more source
     paper = [r for r in info["errors"]["records"] if r["point"].source == PAPER_SOURCE]
     assert len(paper) == 4  # rake 0 and 10, theta 15 and 90
+    assert info["errors"]["unmatched"] == []  # the paper's rake-5 values, with no case here, are left out
     html = (folder / "report" / "report.html").read_text()
     assert "Prediction errors by source" in html
     from efgcut.studies.report import forces_plot, paper_reference

@@ -132,8 +132,7 @@ def build_report(folder: Path, measured: list[MeasuredPoint] | None = None, meas
     base = definition.get("base")
     errors, drawn = None, ()
     if measured is not None:
-        points = list(measured) + paper_points()
-        errors = prediction_errors(done, points, swept, base)
+        errors = prediction_errors(done, list(measured), swept, base, extra=paper_points())
         drawn = [(p.source, *_rake_theta(p, base), p.fc) for p in measured]
     figures = _figures(done, ref, swept, drawn)
     report_dir = folder / "report"

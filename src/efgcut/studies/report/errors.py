@@ -55,14 +55,17 @@ def _others(row: dict, swept: list[str], point: MeasuredPoint) -> str:
     return " ".join(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}" for k, v in ((k, row.get(k)) for k in keys))
 
 
-def prediction_errors(done: list[dict], points: list[MeasuredPoint], swept: list[str], base: dict | None) -> dict:
+def prediction_errors(
+    done: list[dict], points: list[MeasuredPoint], swept: list[str], base: dict | None, extra=()
+) -> dict:
     """{'lines': the per-point table (ERROR_HEAD), 'summary': per source and sweep case
-    (SUMMARY_HEAD), 'records': one dict per match, 'unmatched': the points no case matches}."""
+    (SUMMARY_HEAD), 'records': one dict per match, 'unmatched': the points no case matches}; the
+    extra points (the paper's) are there only where a case matches them."""
     settings = [(r, row_settings(r, base)) for r in done]
     records, unmatched = [], []
-    for point in points:
+    for point in [*points, *extra]:
         found = [r for r, s in settings if matches(point, s)]
-        if not found:
+        if not found and point not in extra:
             unmatched.append(point)
         for r in found:
             records.append(
