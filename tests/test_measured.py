@@ -176,6 +176,8 @@ def test_report_with_measured_points_draws_them_and_adds_the_error_tables(tmp_pa
     }
     assert marks["rake 10°"]["measured $F_c$: Nayak 2005"] == [(15.0, 20.0), (90.0, 67.0)]
     assert marks["rake 0°"]["measured $F_c$: lab"] == [(45.0, 30.0)]
+    legend = [t.get_text() for t in fig.axes[-1].get_legend().get_texts()]
+    assert "measured $F_c$: lab" in legend and "measured $F_c$: Nayak 2005" in legend  # every panel's sources
 
 
 def test_report_without_measured_points_has_no_error_tables(tmp_path):

@@ -74,7 +74,12 @@ def _per_rake(rows, ref, others, draw, ylabel: str, title: str, measured=()) -> 
         ax.set_xlabel("fibre angle θ (deg)")
         ax.grid(alpha=0.3)
     axes[0][0].set_ylabel(ylabel)
-    axes[0][-1].legend(fontsize=7)
+    # one legend for every panel's entries (a measured source may be drawn at one rake only)
+    entries: dict = {}
+    for ax in axes[0]:
+        for handle, label in zip(*ax.get_legend_handles_labels()):
+            entries.setdefault(label, handle)
+    axes[0][-1].legend(list(entries.values()), list(entries), fontsize=7)
     fig.suptitle(title, fontsize=7)
     return fig
 
