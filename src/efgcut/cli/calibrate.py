@@ -81,7 +81,7 @@ def calibrate(
             on_evaluation=_heard,
             on_held_out=_held_out,
         )
-    _print(result, folder)
+    _print(result, folder, loo)
 
 
 def _heard(entry: dict) -> None:
@@ -150,7 +150,7 @@ def _table(title: str, rows: list[dict], fitted: bool) -> Table:
     return t
 
 
-def _print(result: dict, folder: Path) -> None:
+def _print(result: dict, folder: Path, loo: bool) -> None:
     fitted = ", ".join(f"{k} = {v:g}" for k, v in result["fitted"].items())
     fit = result["fit"]
     console.print(_table("residuals at the fitted value (N/mm)", result["residuals"], False))
@@ -168,7 +168,7 @@ def _print(result: dict, folder: Path) -> None:
             f"leave-one-out prediction error of Fc: mean absolute {100 * s['mean_abs']:.1f} %, "
             f"worst {100 * s['worst']:+.1f} %"
         )
-    else:
+    elif loo:
         say("no leave-one-out errors: they need two measured points or more")
     say(
         f"wrote {folder / 'fitted.toml'} (efgcut run --config / efgcut sweep --config) and "
