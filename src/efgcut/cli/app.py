@@ -9,6 +9,7 @@ import sys
 import typer
 
 from ..errors import EfgcutError, Interrupted
+from .calibrate import calibrate
 from .output import CLOSED_OUTPUT_STATUS, error, guarded_streams, kept_on_interrupt, reset_interrupt_note
 from .run import animate, run
 from .settings import materials, settings, version
@@ -22,7 +23,7 @@ app = typer.Typer(
     help="efgcut: Element-Free Galerkin simulation of orthogonal cutting of fibre composites.",
 )
 # in this order in `efgcut --help`
-for command in (verify, bench, run, animate, sweep, report, settings, materials, version):
+for command in (verify, bench, run, animate, sweep, report, calibrate, settings, materials, version):
     app.command()(command)
 
 
