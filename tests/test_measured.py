@@ -187,7 +187,9 @@ def test_report_without_measured_points_has_no_error_tables(tmp_path):
 
 
 def test_cli_report_measured(tmp_path, capsys):
-    folder = write_sweep(tmp_path / "s", {"rake_deg": [10.0], "fibre_angle_deg": [15.0, 90.0]})
+    # a results table without its sweep.json: the command reports it as it is (a sweep.json would
+    # have it rebuilt from case folders, which this synthetic table has none of)
+    folder = write_sweep(tmp_path / "s", {"rake_deg": [10.0], "fibre_angle_deg": [15.0, 90.0]}, with_definition=False)
     good = write(tmp_path, HEAD + "10,15,20,,Nayak 2005\n10,45,30,,lab\n")
     code, out, err = cli(capsys, "report", str(folder), "--measured", str(good))
     assert code == 0, err

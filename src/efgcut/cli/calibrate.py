@@ -56,7 +56,9 @@ def calibrate(
         raise EfgcutError(
             f"--bounds given {len(bounds)} times for {len(parameter)} --parameter: give one per parameter"
         )
-    base = run_settings(config, set_ or [], case_options)
+    base, notes = run_settings(config, set_ or [], case_options)
+    for note in notes:
+        say(note)
     points = read_measured(measured, base)
     params = [
         make_parameter(p, _bounds(b) if bounds else None, base, points)
