@@ -233,9 +233,14 @@ def test_load_run_names_a_damaged_file_instead_of_a_parser_error(run_copy, name,
         efgcut.load_run(run_copy)
 
 
-def test_an_empty_history_still_reads_as_no_rows(run_copy):
+def test_an_empty_or_missing_history_is_damage_and_a_header_reads_as_no_rows(run_copy):
+    """A finished run writes history.csv, header and all, before its summary.json."""
     (run_copy / "history.csv").write_bytes(b"")
-    assert efgcut.load_run(run_copy).history.empty
+    with pytest.raises(EfgcutError, match="history.csv: .*it is empty.*Fix"):
+        efgcut.load_run(run_copy)
+    (run_copy / "history.csv").unlink()
+    with pytest.raises(EfgcutError, match="history.csv: .*it is missing.*Fix"):
+        efgcut.load_run(run_copy)
     (run_copy / "history.csv").write_bytes(b"advance_mm,Fc_N_per_mm,Ft_N_per_mm\n")
     assert efgcut.load_run(run_copy).history.empty
 

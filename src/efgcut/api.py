@@ -233,8 +233,12 @@ HISTORY_KEY_COLUMNS = ("advance_mm", "Fc_N_per_mm", "Ft_N_per_mm")
 def _read_history(path: Path) -> pd.DataFrame:
     import pandas as pd
 
-    if not path.exists() or not path.stat().st_size:
-        return pd.DataFrame()
+    # a finished run writes its history before summary.json, header and all: none beside a
+    # summary, or an empty file, is a damaged run, not one without increments
+    if not path.exists():
+        raise _damaged(path, "it is missing")
+    if not path.stat().st_size:
+        raise _damaged(path, "it is empty")
     try:
         history = pd.read_csv(path, encoding="utf-8")
     except (OSError, UnicodeDecodeError, ValueError, pd.errors.ParserError, pd.errors.EmptyDataError) as err:
