@@ -1,5 +1,7 @@
 import os
 import sys
+import time
+from pathlib import Path
 
 # Keep BLAS from oversubscribing the 2-core CI machine when tests spawn processes.
 os.environ.setdefault("OMP_NUM_THREADS", "2")
@@ -30,3 +32,31 @@ def cli(capsys, *args):
         sys.argv = saved
     captured = capsys.readouterr()
     return code, captured.out, captured.err
+
+
+def alive(pid: int) -> bool:
+    """Whether process pid runs (a zombie has ended)."""
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state not in ("Z", "X")
+
+
+def events(out: Path) -> list[tuple[str, str]]:
+    """(what, case id) of each line of a sweep's events log."""
+    from efgcut.studies.sweep import EVENTS_FILE
+
+    path = out / EVENTS_FILE
+    lines = path.read_text().splitlines() if path.exists() else []
+    return [tuple(line.split()[-2:]) for line in lines]
+
+
+def wait_for(condition, timeout: float, step: float = 0.05) -> bool:
+    """Poll condition() until it holds or timeout seconds pass; its last answer."""
+    deadline = time.time() + timeout
+    while time.time() < deadline:
+        if condition():
+            return True
+        time.sleep(step)
+    return condition()

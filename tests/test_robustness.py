@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import get_origin
 
 import pytest
-from conftest import cli
+from conftest import alive, cli, events, wait_for
 
 import efgcut
 from efgcut.cutting.config import CuttingCase, allowed_range, derived_table, make_case
@@ -34,7 +34,7 @@ from efgcut.errors import (
 from efgcut.io.folder import OwnedFolder
 from efgcut.studies import build_sweep, run_sweep
 from efgcut.studies.grid import Sweep, case_id, parse_values
-from efgcut.studies.sweep import EVENTS_FILE, LOCK_FILE, check_scheduler_address, connect
+from efgcut.studies.sweep import LOCK_FILE, check_scheduler_address, connect
 
 TINY = {"nodes": 300, "max_advance_mm": 0.01}
 TINY_ARGS = ["--nodes", "300", "--set", "max_advance_mm=0.01"]
@@ -382,48 +382,25 @@ def _children(pid: int) -> list[int]:
     return kids
 
 
-def _alive(pid: int) -> bool:
-    try:
-        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
-    except OSError:
-        return False
-    return state not in ("Z", "X")
-
-
-def _events(out: Path) -> list[tuple[str, str]]:
-    path = out / EVENTS_FILE
-    lines = path.read_text().splitlines() if path.exists() else []
-    return [tuple(line.split()[-2:]) for line in lines]
-
-
-def _wait(condition, timeout: float, step: float = 0.1) -> bool:
-    deadline = time.time() + timeout
-    while time.time() < deadline:
-        if condition():
-            return True
-        time.sleep(step)
-    return condition()
-
-
 def test_kill_9_of_the_sweep_kills_its_workers_and_the_resume_runs_every_case_once(tmp_path):
     out = tmp_path / "k"
     args = efgcut_args("sweep", "--fibre-angle", "45,60,75,90", *TINY_ARGS, "--jobs", "2", "--out", str(out))
     proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
 
     def running_and_one_done():
-        ev = _events(out)
+        ev = events(out)
         done = {c for e, c in ev if e == "done"}
         return bool(done) and any(e == "start" and c not in done for e, c in ev)
 
-    assert _wait(running_and_one_done, 120)
+    assert wait_for(running_and_one_done, 120)
     workers = _children(proc.pid)
     assert workers
     os.kill(proc.pid, signal.SIGKILL)  # the main process alone, as `kill -9 PID` does
     proc.wait()
-    assert _wait(lambda: not any(map(_alive, workers)), 10), "workers outlived their sweep"
+    assert wait_for(lambda: not any(map(alive, workers)), 10), "workers outlived their sweep"
     res = subprocess.run(args, capture_output=True, text=True, timeout=300)
     assert res.returncode == 0, res.stderr
-    done = [c for e, c in _events(out) if e == "done"]
+    done = [c for e, c in events(out) if e == "done"]
     assert len(done) == len(set(done)) == 4
     rows = (out / "results.csv").read_text().splitlines()
     assert len(rows) == 5 and all(",done," in r for r in rows[1:])
@@ -448,7 +425,7 @@ def test_a_sweep_of_multi_chip_cases_resumes_as_a_single_chip_one(tmp_path):
     rows = run_sweep(out, sweep, jobs=1)
     assert [r["status"] for r in rows] == ["done", "done"] and cut_short.exists()
     assert kept.stat().st_mtime_ns == stamp
-    started = [c for e, c in _events(out) if e == "start"]
+    started = [c for e, c in events(out) if e == "start"]
     assert sorted(started) == sorted([*ids, ids[1]])  # the cut-short case twice, the other once
     lines = (out / "results.csv").read_text().splitlines()
     assert len(lines) == 3 and all(",done," in line for line in lines[1:])
@@ -465,7 +442,7 @@ def test_two_sweeps_on_one_folder_never_run_a_case_twice(tmp_path):
     (ok, _, winner), (refused, message, _) = results
     assert ok == 0 and refused == 2, results
     assert "in use by a running sweep" in message and f"pid {winner}" in message and "Traceback" not in message
-    done = [c for e, c in _events(out) if e == "done"]
+    done = [c for e, c in events(out) if e == "done"]
     assert len(done) == len(set(done)) == 3
 
 
@@ -742,7 +719,7 @@ def test_sigint_during_a_run_exits_130_with_a_message_and_leaves_nothing(tmp_pat
         stderr=subprocess.PIPE,
         text=True,
     )
-    assert _wait(lambda: (out / "run.log").exists(), 120, step=0.05)
+    assert wait_for(lambda: (out / "run.log").exists(), 120, step=0.05)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130 and "interrupted" in err and "Traceback" not in err
@@ -753,12 +730,12 @@ def test_sigint_during_a_sweep_stops_its_workers_and_keeps_a_resumable_store(tmp
     out = tmp_path / "si"
     args = efgcut_args("sweep", "--fibre-angle", "60,75,90", *TINY_ARGS, "--jobs", "1", "--out", str(out))
     proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    assert _wait(lambda: any(e == "start" for e, _ in _events(out)), 120, step=0.02)
+    assert wait_for(lambda: any(e == "start" for e, _ in events(out)), 120, step=0.02)
     workers = _children(proc.pid)
     proc.send_signal(signal.SIGINT)
     err = proc.communicate(timeout=60)[1]
     assert proc.returncode == 130 and "interrupted" in err and "resume" in err and "Traceback" not in err
-    assert _wait(lambda: not any(map(_alive, workers)), 10)
+    assert wait_for(lambda: not any(map(alive, workers)), 10)
     rows = (out / "results.csv").read_text().splitlines()  # kept, complete, resumable (resume: the kill -9 test)
     assert len(rows) == 4 and all(",pending," in r or ",done," in r for r in rows[1:])
     assert any(",pending," in r for r in rows[1:])

@@ -16,14 +16,14 @@ import time
 from pathlib import Path
 
 import pytest
-from conftest import cli
+from conftest import alive, cli, events, wait_for
 
 from efgcut import bench
 from efgcut.errors import EfgcutError, FolderError, Interrupted
 from efgcut.io.folder import LOCK_FILE, exclusive_lock
 from efgcut.studies import build_sweep, run_sweep
 from efgcut.studies.grid import Sweep
-from efgcut.studies.sweep import EVENTS_FILE, collect, run_one, store, write_results
+from efgcut.studies.sweep import collect, run_one, store, write_results
 from efgcut.studies.sweep import run as sweep_run
 
 TINY = {"nodes": 300, "max_advance_mm": 0.01}
@@ -38,29 +38,6 @@ def efgcut_args(*args):
 def tiny_sweep(**axes) -> Sweep:
     sweep = build_sweep(None, axes, None)
     return Sweep(base={**TINY, **sweep.base}, axes=sweep.axes)
-
-
-def events(out: Path) -> list[tuple[str, str]]:
-    path = out / EVENTS_FILE
-    lines = path.read_text().splitlines() if path.exists() else []
-    return [tuple(line.split()[-2:]) for line in lines]
-
-
-def wait_for(condition, timeout: float, step: float = 0.05) -> bool:
-    deadline = time.time() + timeout
-    while time.time() < deadline:
-        if condition():
-            return True
-        time.sleep(step)
-    return condition()
-
-
-def alive(pid: int) -> bool:
-    try:
-        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
-    except OSError:
-        return False
-    return state not in ("Z", "X")
 
 
 def serial(work, tasks, workers, on_start, on_done):
