@@ -24,6 +24,7 @@ from importlib import resources
 from pathlib import Path
 
 from ..cutting.config import canonical_key, make_case, parse_setting
+from ..cutting.config.toml_file import read_text
 from ..errors import EfgcutError
 
 FC_COLUMN = "Fc_N_per_mm"
@@ -76,14 +77,7 @@ def read_measured(path: Path, base: dict | None = None) -> list[MeasuredPoint]:
 
 def _lines(path: Path) -> list[tuple[int, list[str]]]:
     """(line number, cells) of each line that is neither blank nor a comment."""
-    try:
-        text = path.read_text(encoding="utf-8-sig")
-    except UnicodeDecodeError as err:
-        raise MeasuredFileError(f"{path}: is not UTF-8 text (byte {err.start}). Fix: save it as UTF-8 CSV") from None
-    except IsADirectoryError:
-        raise MeasuredFileError(f"{path}: is a folder. Fix: give the path of a CSV file") from None
-    except OSError as err:
-        raise MeasuredFileError(f"{path}: cannot be read ({err.strerror}). Fix: check the path") from None
+    text = read_text(path, "measured-forces file", "a CSV file", MeasuredFileError)
     out = []
     for number, line in enumerate(text.splitlines(), start=1):
         if not line.strip() or line.lstrip().startswith("#"):

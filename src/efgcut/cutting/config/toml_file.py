@@ -27,17 +27,17 @@ LAYOUT = (
 TABLES = ("case", "sweep")
 
 
-def read_text(path: Path, what: str) -> str:
-    """A text file's contents (a UTF-8 byte-order mark dropped), or an EfgcutError naming `what`
-    and the path with the fix."""
+def read_text(path: Path, what: str, kind: str = "a TOML file", error: type[EfgcutError] = EfgcutError) -> str:
+    """A text file's contents (a UTF-8 byte-order mark dropped), or an `error` naming `what` and
+    the path with the fix (kind: what the path should name, for a folder given instead)."""
     try:
         return path.read_text(encoding="utf-8-sig")
     except UnicodeDecodeError as err:
-        raise EfgcutError(f"{what} {path}: is not UTF-8 text (byte {err.start}). Fix: save it as UTF-8") from None
+        raise error(f"{what} {path}: is not UTF-8 text (byte {err.start}). Fix: save it as UTF-8") from None
     except IsADirectoryError:
-        raise EfgcutError(f"{what} {path}: is a folder. Fix: give the path of a TOML file") from None
+        raise error(f"{what} {path}: is a folder. Fix: give the path of {kind}") from None
     except OSError as err:
-        raise EfgcutError(f"{what} {path}: cannot be read ({err.strerror}). Fix: check the path") from None
+        raise error(f"{what} {path}: cannot be read ({err.strerror}). Fix: check the path") from None
 
 
 def key_line(text: str, table: str | None, key: str) -> int | None:
