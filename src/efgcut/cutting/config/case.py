@@ -833,27 +833,35 @@ def _check_solution(c: CuttingCase) -> None:
 
 
 def _check_failure_length(c: CuttingCase) -> None:
-    """A failure length below the cloud's resolution averages nothing (and its auxiliary grid would
-    not fit in memory): refused against the finest cell the cloud will have (pure arithmetic on the
-    settings: `config.grid.finest_spacing` counts grid lines, it builds no cloud)."""
-    if c.plane_spacing_mm is not None and c.plane_spacing_mm < finest_spacing(c) / MAX_CELLS_PER_FAILURE_LENGTH:
-        # points closer than the field resolves repeat one value, a million of them for 1 nm
-        h = finest_spacing(c)
-        _bad(
+    """Lengths below the cloud's resolution, refused against the finest cell the cloud will have
+    (pure arithmetic on the settings: `config.grid.finest_spacing` counts grid lines, it builds no
+    cloud): a failure length averages nothing there (and its auxiliary grid would not fit in
+    memory); cutting-plane points closer than the field resolves repeat one value (a million of
+    them for 1 nm)."""
+    if c.plane_spacing_mm is not None:
+        _above_resolution(
+            c,
             "plane_spacing_mm",
-            f"{c.plane_spacing_mm:g} mm is below a {MAX_CELLS_PER_FAILURE_LENGTH}th of the cloud's finest cell "
-            f"({h:.3g} mm at nodes {c.nodes:,}): the cutting plane's points would repeat the same stresses",
-            f"use at least {h / MAX_CELLS_PER_FAILURE_LENGTH:.3g} mm, or leave it unset (depth / 10)",
+            "the cutting plane's points would repeat the same stresses",
+            "or leave it unset (depth / 10)",
         )
-    if c.failure_model != "nonlocal":
-        return
-    h = finest_spacing(c)
-    if c.failure_length_mm < h / MAX_CELLS_PER_FAILURE_LENGTH:
-        _bad(
+    if c.failure_model == "nonlocal":
+        _above_resolution(
+            c,
             "failure_length_mm",
-            f"{c.failure_length_mm:g} mm is below a {MAX_CELLS_PER_FAILURE_LENGTH}th of the cloud's finest cell "
-            f"({h:.3g} mm at nodes {c.nodes:,}): an average over it is the local stress",
-            f"use at least {h / MAX_CELLS_PER_FAILURE_LENGTH:.3g} mm, or failure_model = 'seed' for local stresses",
+            "an average over it is the local stress",
+            "or failure_model = 'seed' for local stresses",
+        )
+
+
+def _above_resolution(c: CuttingCase, setting: str, why: str, otherwise: str) -> None:
+    h, value = finest_spacing(c), getattr(c, setting)
+    if value < h / MAX_CELLS_PER_FAILURE_LENGTH:
+        _bad(
+            setting,
+            f"{value:g} mm is below a {MAX_CELLS_PER_FAILURE_LENGTH}th of the cloud's finest cell "
+            f"({h:.3g} mm at nodes {c.nodes:,}): {why}",
+            f"use at least {h / MAX_CELLS_PER_FAILURE_LENGTH:.3g} mm, {otherwise}",
         )
 
 

@@ -281,7 +281,8 @@ def instant_failure(
 ) -> InstantFailure:
     """The instant model; plane_strengths: (F_n, F_s) on the cutting plane, MPa; closure: the
     crack closure of unilateral degradation (None: the paper's symmetric degradation);
-    secondary_from_start: the secondary criterion is active from the first increment."""
+    secondary_from_start: the secondary criterion is active from the first increment; event_ratio:
+    see `InstantFailure._events`."""
     # the stiffness of all 16 flag combinations (x 8 closure bits): a look-up costs less than
     # rotating per point
     modes = np.arange(2 * SEPARATION)
