@@ -74,13 +74,9 @@ def test_secondary_from_start_checks_from_the_first_increment():
 
 @pytest.mark.parametrize("settings", [{"event_ratio": 0.9}, {"secondary_onset": "start", "event_ratio": 0.9}])
 def test_event_by_event_failure_completes_a_chip_with_fewer_points_per_check(settings):
-    """Against all-at-once failure on the same cloud: the chip still forms, and no single check
-    fails more points than the all-at-once check that fails the most."""
-
-    def run(**kw):
-        return sim.simulate(build_model(make_case(nodes=1200, fibre_angle_deg=45.0, **kw)))
-
-    events = run(**settings)
+    """The chip still forms failing a few points at a time: through re-equilibrations at one
+    advance, and with failure that only grows from increment to increment."""
+    events = sim.simulate(build_model(make_case(nodes=1200, fibre_angle_deg=45.0, **settings)))
     assert events.chip_complete
     assert events.counters.failure_loops >= 1
     failed = [r["failed_shear"] + r["failed_transverse"] + r["failed_longitudinal"] for r in events.history]
