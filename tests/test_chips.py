@@ -11,6 +11,7 @@ from efgcut.cutting.chips import (
     chip_points,
     node_share,
     remove_chip,
+    split_band,
 )
 from efgcut.cutting.config import make_case
 from efgcut.cutting.failure import stiffness_change
@@ -33,12 +34,38 @@ def first_chip():
 
 
 def test_the_chip_is_layer_material_on_the_tool(first_chip):
-    model, state, chip, _ = first_chip
+    model, state, chip, removal = first_chip
     ip = model.region.points
-    assert chip.sum() > 50
+    assert chip.sum() > 10
     assert np.all(ip[chip, 1] > model.zone.y_cut), "nothing below the cutting plane leaves with a chip"
-    near_tip = model.zone.near_tip(ip, state.advance)
-    assert np.any(chip & near_tip) and np.any(chip & model.zone.top_points)
+    assert np.any(chip & model.zone.top_points)
+    # it reaches the tool: the points next to the rake face leave with it, but for the intact
+    # ones round the tip (the crack's root, below it), which stay
+    gap = model.tool.query(ip, state.advance).gap
+    broken = model.failure.broken(state.damage)
+    at_face = (gap < 0.01) & (ip[:, 1] > model.zone.y_cut) & model.zone.chip_zone
+    assert at_face.sum() >= 3
+    assert np.all(chip[at_face & (broken | ~model.zone.near_tip(ip, state.advance))])
+    # the broken band splits along its middle: its far half stays, settled
+    stays = broken & ~chip & (ip[:, 1] > model.zone.y_cut)
+    assert stays.any() and np.all(removal.damage.settled[stays])
+
+
+def test_a_band_splits_along_its_middle():
+    """split_band on a strip of points: the half of the band nearer the material beyond it stays,
+    whether the tool's side is material behind the band or the tool itself."""
+    x, y = np.meshgrid(np.linspace(0.0, 1.0, 41), np.linspace(0.0, 0.2, 9))
+    p = np.column_stack([x.ravel(), y.ravel()])
+    band = (p[:, 0] > 0.41) & (p[:, 0] < 0.81)  # 0.425 ... 0.8, its middle at 0.6125
+    beyond = p[:, 0] > 0.81
+    behind = p[:, 0] < 0.41
+    far = split_band(p, band, beyond, behind, np.full(len(p), np.inf))
+    assert np.array_equal(far, band & (p[:, 0] > 0.6125))
+    # no material behind: the tool face at x = 0.4 is the band's other side
+    far = split_band(p, band, beyond, np.zeros(len(p), bool), p[:, 0] - 0.4)
+    assert np.array_equal(far, band & (p[:, 0] > 0.6125))
+    # nothing beyond it: the whole band is on the tool's side
+    assert not split_band(p, band, np.zeros(len(p), bool), behind, np.full(len(p), np.inf)).any()
 
 
 def test_removal_leaves_every_degree_of_freedom_supported_and_the_stiffness_regular(first_chip):

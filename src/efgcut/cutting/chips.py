@@ -1,14 +1,12 @@
 """Consecutive chips: which material a completed chip consists of, and its removal from the model.
 
 When the failure model reports a complete chip, the chip is found on the connectivity graph of
-the chip zone, in the uncut layer (above the cutting plane): the broken points (those the chip
-test counts) connected to the tool tip and to the free surface, and whatever part of the layer
-they cut off from the rest of it (the part that reaches the far end of the fine zone), and the
-layer material the tool has passed through (whose undeformed place it occupies). Under the
-paper's instant degradation the failure that completes a chip is a wide zone rather than a line
-(how far ahead of the tip it reaches: docs/benchmarks.md, "Cutting core"), so the chip is that
-zone: material that has lost its stiffness along the fibres or in shear and no longer holds the
-layer together.
+the chip zone, in the uncut layer (above the cutting plane): the material on the tool's side of
+the failure path that links the tool tip to the free surface, closed at the crack's root by the
+tool and the tip's neighbourhood, with the path itself split along its middle (the path is a
+smeared crack's band, `chip_points`), and the layer material the tool has passed through (whose
+undeformed place it occupies). The far half of the band stays with the workpiece as broken
+material, settled: the next chip's test does not count it.
 
 Removing the chip (`remove_chip`) is done on the fixed cloud rather than by deleting nodes:
 
@@ -93,31 +91,67 @@ class ChipRecord:
 
 
 def chip_points(model: CuttingModel, damage: DamageState, advance: float) -> np.ndarray:
-    """(n_ip,) the integration points a completed chip consists of: in the uncut layer, the broken
-    points connected to the tool tip and to the free surface, and the layer material they cut off
-    from the rest of the layer (none if nothing links the tip to the surface)."""
+    """(n_ip,) the integration points a completed chip consists of (none if nothing links the tip
+    to the surface): in the uncut layer, the material on the tool's side of the failure path that
+    links the tool tip to the free surface.
+
+    - The path: the broken points of the components (through broken and near-tip points) that
+      link the tip to the surface.
+    - The tool's side: what the path, the tool and the tip's neighbourhood cut off from the rest
+      of the layer (the part that reaches the far end of the fine zone). The tool and the tip's
+      neighbourhood close the separation at the crack's root: without them a part the path cuts
+      off stays linked to the rest through points pushed into the tool or round the edge.
+    - The path itself is a band a few nonlocal lengths wide (a smeared crack), and the crack it
+      stands for runs along its middle (`split_band`): the half nearer the tool leaves, the far
+      half stays with the workpiece as broken material (which, under the unilateral law, still
+      carries compression) and becomes the next chip's settled failure.
+    - Material the tool has passed through leaves (`swept_points`); the intact points next to the
+      tip that are not inside the tool stay: they are the root of the crack, below it.
+    """
     zone, region, case = model.zone, model.region, model.case
     ip = region.points
     removed = damage.chips.removed if damage.chips.removed is not None else np.zeros(region.n_points, bool)
     layer = zone.chip_zone & (ip[:, 1] > zone.y_cut) & ~removed
     near = zone.near_tip(ip, advance)
+    broken = model.failure.broken(damage)
     separated = (damage.modes & SEPARATION) > 0
-    labels = zone.graph.components(layer & (model.failure.broken(damage) | near))
+    labels = zone.graph.components(layer & (broken | near))
     linked = np.intersect1d(labels[layer & (near | separated)], labels[layer & zone.top_points])
     # the broken points of the components that link the tip to the surface (the near-tip points
     # only connect them: intact ones leave only if the path cuts them off)
-    path = np.isin(labels, linked[linked >= 0]) & layer & model.failure.broken(damage)
+    path = np.isin(labels, linked[linked >= 0]) & layer & broken
     if not path.any():
         return path
-    free = layer & ~path
+    swept = layer & swept_points(model, advance)
+    free = layer & ~path & ~swept & ~near
     labels = zone.graph.components(free)
     far = free & (ip[:, 0] > zone.x_tip + case.fine_ahead_mm - 3.0 * zone.h_fine)
     if not far.any():
         # the far end of the layer is broken too: nothing tells the rest of the layer from a
         # cut-off part, so only the path leaves
-        return path | (layer & swept_points(model, advance))
+        return path | swept
     rest = np.isin(labels, np.unique(labels[far])) & free
-    return layer & (~rest | swept_points(model, advance))
+    cut_off = free & ~rest
+    keep = split_band(ip, path, rest, cut_off | swept, model.tool.query(ip, advance).gap)
+    return (path & ~keep) | cut_off | swept
+
+
+def split_band(
+    points: np.ndarray, band: np.ndarray, beyond: np.ndarray, behind: np.ndarray, tool_gap: np.ndarray
+) -> np.ndarray:
+    """(n,) the band's points that lie nearer the material beyond it than the tool's side of it
+    (the points behind it and the tool, tool_gap (n,) their distance from the tool, mm): the half
+    of a smeared crack's band across its middle from the tool. All masks (n,) bool."""
+    out = np.zeros(len(points), bool)
+    idx = np.flatnonzero(band)
+    if not beyond.any() or idx.size == 0:
+        return out
+    to_beyond = cKDTree(points[beyond]).query(points[idx])[0]
+    to_behind = np.maximum(tool_gap[idx], 0.0)
+    if behind.any():
+        to_behind = np.minimum(to_behind, cKDTree(points[behind]).query(points[idx])[0])
+    out[idx] = to_beyond < to_behind
+    return out
 
 
 def swept_points(model: CuttingModel, advance: float) -> np.ndarray:
@@ -248,12 +282,18 @@ def _contact_points_after(
 
 
 def _settled(model: CuttingModel, damage: DamageState, removed: np.ndarray) -> np.ndarray:
-    """Broken points next to the removed ones (and those settled before): the new surfaces'
-    failure, which the next chip's test does not count."""
+    """Broken points the removal left behind (and those settled before), which the next chip's
+    test does not count: those next to the removed ones, the new surfaces' failure, and every
+    broken point linked to them through broken points (the far half of the band the chip split
+    along, `chip_points`), so that the next chip needs failure of its own."""
+    graph = model.zone.graph
+    left = model.failure.broken(damage) & ~removed
     near = removed.astype(float)
     for _ in range(2):
-        near = near + model.zone.graph.adjacency @ near
-    settled = model.failure.broken(damage) & (near > 0) & ~removed
+        near = near + graph.adjacency @ near
+    seeds = left & (near > 0)
+    labels = graph.components(left)
+    settled = np.isin(labels, np.unique(labels[seeds])) & left
     if damage.chips.settled is not None:
         settled |= damage.chips.settled & ~removed
     return settled
