@@ -3,7 +3,7 @@ import pytest
 
 from efgcut.assembly import Dirichlet, assemble_stiffness, build_region, dirichlet_terms, vector_operator
 from efgcut.contact import OPEN, SLIP, STICK, ContactLaw, contact_response, tangent_blocks
-from efgcut.cutting.tool import RigidTool
+from efgcut.cutting.tool import RigidTool, ToolPart
 from efgcut.discretisation import grid_nodes, structured_cells
 from efgcut.material import isotropic
 from efgcut.solver import factorize
@@ -239,3 +239,184 @@ def test_rounded_edge_pressed_into_a_half_plane_matches_hertz(depth):
     b = 2.0 * np.sqrt((f * x**2).sum() / P)
     assert b == pytest.approx(np.sqrt(4.0 * P * R / (np.pi * E)), rel=0.01)
     assert (resp.status != OPEN).sum() >= 30  # the contact is resolved by many points
+
+
+def _ln_integral(t):
+    """An antiderivative of ln|t|: t ln|t| - t, 0 at t = 0."""
+    a = np.abs(t)
+    return np.where(a > 0, t * np.log(np.where(a > 0, a, 1.0)) - t, 0.0)
+
+
+def _punch_on_half_plane(profile, edges, P, E_star, max_iter=100):
+    """Frictionless rigid punch of profile h(x) (height above its lowest point) carrying the force P
+    (per unit thickness) on an elastic half-plane (Johnson, Contact Mechanics, 1985, sec. 2.2 and
+    5.1): the surface sinks by u(x) = -(2 / (pi E*)) int p(s) ln|x - s| ds + C, and in contact
+    u(x) = d - h(x) for the punch's approach d (C and d are defined only together in 2D, so the
+    force is given). Pressure constant on the panels between `edges` (the integral of ln over a
+    panel is closed form), collocated at panel centres; the contact set by active set (drop panels
+    pulling, add panels penetrating). Returns the panel centres and the force each panel carries."""
+    xc = 0.5 * (edges[:-1] + edges[1:])
+    w = np.diff(edges)
+    h = profile(xc)
+    t = xc[:, None] - edges[None, :]  # from each panel edge to each collocation point
+    sink = -(2.0 / (np.pi * E_star)) * (_ln_integral(t[:, :-1]) - _ln_integral(t[:, 1:]))
+    active = np.zeros(len(xc), bool)
+    active[np.argsort(h)[:8]] = True
+    for _ in range(max_iter):
+        idx = np.flatnonzero(active)
+        A = np.block([[sink[np.ix_(idx, idx)], -np.ones((len(idx), 1))], [w[idx][None], np.zeros((1, 1))]])
+        sol = np.linalg.solve(A, np.append(-h[idx], P))
+        p = np.zeros(len(xc))
+        p[idx] = sol[:-1]
+        gap = h - sol[-1] + sink @ p  # punch surface above the sunk half-plane surface
+        pulling, penetrating = active & (p < 0), ~active & (gap < 0)
+        if not (pulling.any() or penetrating.any()):
+            return xc, p * w
+        active = (active & ~pulling) | penetrating
+    raise AssertionError("the half-plane contact set did not settle")
+
+
+def test_half_plane_punch_solver_matches_hertz():
+    """The half-plane solver on a cylinder x^2 / 2R against Hertz (Johnson, sec. 5.6):
+    b^2 = 4 P R / (pi E*), p0 = 2 P / (pi b). On 0.25 um panels the outermost loaded panels' centres
+    lie 0.06 um inside +-b, p0 within 7e-6 and the second moment's half-width within 4e-6."""
+    E, R, P = 1000.0, 2.0, 0.5
+    edges = np.linspace(-0.1, 0.1, 801)  # 0.25 um panels
+    x, f = _punch_on_half_plane(lambda x: x**2 / (2 * R), edges, P, E)
+    b = np.sqrt(4 * P * R / (np.pi * E))
+    assert f.sum() == pytest.approx(P, rel=1e-12)
+    carried = x[f > 0]
+    assert carried.min() == pytest.approx(-b, abs=0.25e-3) and carried.max() == pytest.approx(b, abs=0.25e-3)
+    assert f.max() / 0.25e-3 == pytest.approx(2 * P / (np.pi * b), rel=1e-4)
+    assert 2 * np.sqrt((f * x**2).sum() / P) == pytest.approx(b, rel=1e-4)
+
+
+def _graded_lines(lo, hi, h, before, after, ratio):
+    """Grid lines h apart on [lo, hi], their spacing growing by `ratio` outside it, out to `before`
+    below lo and `after` above hi."""
+
+    def growing(length):
+        if length <= 0:
+            return np.zeros(0)
+        steps = np.cumsum(h * ratio ** np.arange(1, 400))
+        steps = steps[: np.searchsorted(steps, length) + 1]
+        return steps * length / steps[-1]
+
+    inner = np.linspace(lo, hi, round((hi - lo) / h) + 1)
+    return np.concatenate([lo - growing(before)[::-1], inner, hi + growing(after)])
+
+
+def _graded_half_plane(h, fine, width, height, E, nu=0.3, ratio=1.15, fine_depth=0.03):
+    """A block [-width/2, width/2] x [-height, 0] clamped at its bottom, its nodes h apart over the
+    strip `fine` (x0, x1) to fine_depth below the surface and spreading out by `ratio` per line
+    beyond: a half-plane around a contact of the strip's size at a few thousand nodes."""
+    xs = _graded_lines(*fine, h, width / 2 + fine[0], width / 2 - fine[1], ratio)
+    ys = _graded_lines(-fine_depth, 0.0, h, height - fine_depth, 0.0, ratio)
+    region = build_region(grid_nodes(xs, ys), structured_cells(xs, ys), 2.0, support="rectangular")
+    D = isotropic(E, nu).stiffness()
+    bottom = Dirichlet("bottom", lambda p, nn: p[:, 1] < -height + 1e-9, 0.0, "xy")
+    Kd, _ = dirichlet_terms(region, [bottom], E, D=D)
+    return region, (assemble_stiffness(region, D) + Kd).tocsr()
+
+
+_FLANK_R, _FLANK_ALPHA = 1.0, 1.0  # edge radius (mm) and clearance angle (deg) of the flank tests
+
+
+def _edge_and_flank_tool(depth):
+    """Rake face (5 deg), edge radius 1 mm and a 1 deg clearance face, the arc's lowest point at
+    (0, -depth), and the profile h(x) of its underside above that point: the arc up to its tangent
+    point with the flank x_t = -R sin(alpha) behind, the flank's straight line beyond."""
+    R, alpha = _FLANK_R, np.deg2rad(_FLANK_ALPHA)
+    placed = RigidTool.on_plane(5.0, _FLANK_ALPHA, R, (0.0, 0.0))
+    bottom = placed.apex(0.0) - [0.0, R]
+    tool = RigidTool(5.0, _FLANK_ALPHA, R, (placed.tip[0] - bottom[0], placed.tip[1] - bottom[1] - depth))
+    x_t = -R * np.sin(alpha)
+
+    def profile(x):
+        arc = R - np.sqrt(R**2 - np.minimum(x**2, R**2))
+        return np.where(x < x_t, R * (1 - np.cos(alpha)) + (x_t - x) * np.tan(alpha), arc)
+
+    return tool, profile, x_t
+
+
+def _surface_points(span=(-0.2, 0.2), spacing=1e-3):
+    n = round((span[1] - span[0]) / spacing) + 1
+    return np.column_stack([np.linspace(*span, n), np.zeros(n)])
+
+
+def _moved(region, points, u):
+    """Where the material points `points` of the block are at the displacement u."""
+    N = vector_operator(region.shape_functions(points, derivatives=False).sparse())
+    return points + (N @ u).reshape(-1, 2)
+
+
+def test_surface_pressed_under_the_edge_springs_back_against_the_flank():
+    """The rounded edge with its clearance face pressed frictionless 3 um deep into an elastic
+    block (E = 1000 MPa, nu = 0.3, plane stress, 3 x 1.5 mm, clamped at its bottom): the contact
+    runs from the arc well onto the flank behind it (to about 3.8 x_t), the surface the edge pushed
+    down springing back up against the clearance face. Held against an independent model of the
+    same elastic body, a rigid punch of the tool's profile on a half-plane (Johnson, Contact
+    Mechanics, 1985, sec. 2.2 and 5.1, `_punch_on_half_plane`; E* = E in plane stress) carrying the
+    same total force P:
+    - the share of P the flank carries (EFG: the points whose nearest part of the tool is the
+      flank; half-plane: the pressure behind x_t): 0.2806 against 0.2809;
+    - the contact's ends behind and ahead of the lowest point (EFG: the outermost points in
+      contact, 1 um apart; half-plane: the outermost loaded panels, 0.25 um): 0.991 and 0.997 of
+      the half-plane's (66 and 36 um);
+    - the force's centroid, 4.89 um behind the lowest point against 4.97 um: 0.08 um apart,
+      8e-4 of the contact's length;
+    - the horizontal force, nil in the half-plane theory (the load's moment int p h' dx =
+      -int p u' dx vanishes, the log kernel's derivative being odd), though the flank pushes the
+      block back and the arc ahead of the lowest point pushes it on: 3e-7 P, against the 5e-3 P
+      the flank alone pushes.
+    Nodes 2 um apart over the contact, spreading out beyond; on 4 um nodes the ends come within
+    2.4 and 3.1 %. The radius is 10 x the contact's length and the clearance angle 1 deg, as the
+    half-plane theory needs: surface slopes small against 1 and the tool's normals near vertical.
+    With R = 0.2 mm and alpha = 6 deg (a contact a third of R) the flank's share is about 25 %
+    above the theory's."""
+    E, depth = 1000.0, 3e-3
+    region, K = _graded_half_plane(0.002, (-0.08, 0.05), 3.0, 1.5, E)
+    slaves = _surface_points()
+    tool, profile, x_t = _edge_and_flank_tool(depth)
+    law = ContactLaw(alpha_n=1e4 * E * 1e-3, alpha_t=1e4 * E * 1e-3, mu=0.0)
+    u, resp, res = _press(region, K, slaves, law, tool, 0.0, iters=40)
+    assert res[-1] < 1e-11 * max(1.0, np.abs(resp.force).sum()), "the contact did not converge"
+    f, x = -resp.force[:, 1], slaves[:, 0]
+    assert np.all(f >= 0)
+    P = f.sum()
+    on_flank = tool.query(_moved(region, slaves, u), 0.0).part == ToolPart.FLANK
+    touching = x[resp.status != OPEN]
+    xb, fb = _punch_on_half_plane(profile, np.linspace(-0.2, 0.2, 1601), P, E)  # 0.25 um panels
+    carried = xb[fb > 0]
+    assert touching.min() < 3 * x_t  # the contact reaches well onto the flank
+    assert f[on_flank].sum() / P == pytest.approx(fb[xb < x_t].sum() / P, rel=0.005)
+    assert touching.min() == pytest.approx(carried.min(), rel=0.02)
+    assert touching.max() == pytest.approx(carried.max(), rel=0.02)
+    length = carried.max() - carried.min()
+    assert (f * x).sum() / P == pytest.approx((fb * xb).sum() / P, abs=2e-3 * length)
+    assert abs(resp.force[:, 0].sum()) < 1e-5 * P
+
+
+def test_surface_that_passed_under_the_edge_springs_back_against_the_flank():
+    """The tool of the test above slid 40 um along the block at the same depth, in two steps from
+    where its lowest point stood over the material point now 40 um behind it: frictionless and
+    elastic, the state does not depend on the path, so it reaches the state of pressing straight
+    down where it stops (forces within 1e-8), and the point that was under the lowest point has
+    passed under the edge and sprung back up against the flank."""
+    E, depth = 1000.0, 3e-3
+    region, K = _graded_half_plane(0.004, (-0.12, 0.05), 3.0, 1.5, E)
+    slaves = _surface_points((-0.13, 0.06), spacing=2e-3)
+    tool, _, _ = _edge_and_flank_tool(depth)
+    law = ContactLaw(alpha_n=1e4 * E * 2e-3, alpha_t=1e4 * E * 2e-3, mu=0.0)
+    passed = np.argmin(np.abs(slaves[:, 0] + 0.04))  # under the lowest point at the start
+    u = None
+    for advance in (-0.04, -0.02, 0.0):
+        u, slid, res = _press(region, K, slaves, law, tool, advance, iters=40, u0=u)
+        assert res[-1] < 1e-11 * max(1.0, np.abs(slid.force).sum()), f"no convergence at {advance}"
+        part = tool.query(_moved(region, slaves, u), advance).part
+        if advance == -0.04:
+            assert slid.status[passed] != OPEN and part[passed] == ToolPart.EDGE
+    assert slid.status[passed] != OPEN and part[passed] == ToolPart.FLANK
+    _, pressed, _ = _press(region, K, slaves, law, tool, 0.0, iters=40)
+    assert np.array_equal(slid.status, pressed.status)
+    assert np.abs(slid.force - pressed.force).max() < 1e-8 * np.abs(pressed.force).max()
