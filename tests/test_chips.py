@@ -46,9 +46,27 @@ def test_the_chip_is_layer_material_on_the_tool(first_chip):
     at_face = (gap < 0.01) & (ip[:, 1] > model.zone.y_cut) & model.zone.chip_zone
     assert at_face.sum() >= 3
     assert np.all(chip[at_face & (broken | ~model.zone.near_tip(ip, state.advance))])
-    # the broken band splits along its middle: its far half stays, settled
-    stays = broken & ~chip & (ip[:, 1] > model.zone.y_cut)
-    assert stays.any() and np.all(removal.damage.settled[stays])
+    # under the symmetric law the broken points the chip test linked leave whole
+    labels = model.zone.graph.components(broken & (ip[:, 1] > model.zone.y_cut))
+    linked = np.unique(labels[chip & broken])
+    assert np.all(chip[np.isin(labels, linked[linked >= 0])])
+
+
+def test_under_the_unilateral_law_the_band_splits_along_its_middle():
+    """Broken material that still carries compression stays on the far side of the band's middle,
+    settled: the next chip's test does not count it."""
+    model = build_model(make_case(nodes=1200, fibre_angle_deg=45.0, degradation_law="unilateral"))
+    state = simulate(model).final
+    chip = chip_points(model, state.damage, state.advance)
+    removal = remove_chip(model, state.u, state.damage, model.stiffness_intact, chip, state.advance)
+    ip = model.region.points
+    broken = model.failure.broken(state.damage) & (ip[:, 1] > model.zone.y_cut)
+    stays = broken & ~chip
+    assert (chip & broken).any() and stays.any()
+    assert np.all(removal.damage.settled[stays])
+    # the half that stays is the one farther from the tool
+    gap = model.tool.query(ip, state.advance).gap
+    assert np.median(gap[stays]) > np.median(gap[chip & broken])
 
 
 def test_a_band_splits_along_its_middle():

@@ -3,10 +3,10 @@
 When the failure model reports a complete chip, the chip is found on the connectivity graph of
 the chip zone, in the uncut layer (above the cutting plane): the material on the tool's side of
 the failure path that links the tool tip to the free surface, closed at the crack's root by the
-tool and the tip's neighbourhood, with the path itself split along its middle (the path is a
-smeared crack's band, `chip_points`), and the layer material the tool has passed through (whose
-undeformed place it occupies). The far half of the band stays with the workpiece as broken
-material, settled: the next chip's test does not count it.
+tool and the tip's neighbourhood, and the layer material the tool has passed through (whose
+undeformed place it occupies). Under the unilateral law the path itself, a smeared crack's band,
+is split along its middle (`chip_points`): its far half stays with the workpiece as broken
+material that still carries compression, settled: the next chip's test does not count it.
 
 Removing the chip (`remove_chip`) is done on the fixed cloud rather than by deleting nodes:
 
@@ -103,10 +103,14 @@ def chip_points(model: CuttingModel, damage: DamageState, advance: float) -> np.
       off stays linked to the rest through points pushed into the tool or round the edge.
     - The path itself is a band a few nonlocal lengths wide (a smeared crack), and the crack it
       stands for runs along its middle (`split_band`): the half nearer the tool leaves, the far
-      half stays with the workpiece as broken material (which, under the unilateral law, still
-      carries compression) and becomes the next chip's settled failure.
+      half stays with the workpiece as broken material that still carries compression, and
+      becomes the next chip's settled failure.
     - Material the tool has passed through leaves (`swept_points`); the intact points next to the
       tip that are not inside the tool stay: they are the root of the crack, below it.
+
+    That is the chip under the unilateral law. Under the symmetric law, whose broken material no
+    longer carries compression, the whole path leaves with what it alone cuts off
+    (`_whole_band_chip`, the earlier definition, which the default's measured forces are of).
     """
     zone, region, case = model.zone, model.region, model.case
     ip = region.points
@@ -122,6 +126,8 @@ def chip_points(model: CuttingModel, damage: DamageState, advance: float) -> np.
     path = np.isin(labels, linked[linked >= 0]) & layer & broken
     if not path.any():
         return path
+    if case.degradation_law != "unilateral":
+        return _whole_band_chip(model, layer, path, advance)
     swept = layer & swept_points(model, advance)
     free = layer & ~path & ~swept & ~near
     labels = zone.graph.components(free)
@@ -134,6 +140,20 @@ def chip_points(model: CuttingModel, damage: DamageState, advance: float) -> np.
     cut_off = free & ~rest
     keep = split_band(ip, path, rest, cut_off | swept, model.tool.query(ip, advance).gap)
     return (path & ~keep) | cut_off | swept
+
+
+def _whole_band_chip(model: CuttingModel, layer: np.ndarray, path: np.ndarray, advance: float) -> np.ndarray:
+    """The chip under the symmetric law, whose broken material has lost its stiffness in
+    compression too and cannot stay in the tool's way: the whole path, and what it alone cuts off
+    from the rest of the layer."""
+    zone, ip = model.zone, model.region.points
+    free = layer & ~path
+    labels = zone.graph.components(free)
+    far = free & (ip[:, 0] > zone.x_tip + model.case.fine_ahead_mm - 3.0 * zone.h_fine)
+    if not far.any():
+        return path | (layer & swept_points(model, advance))
+    rest = np.isin(labels, np.unique(labels[far])) & free
+    return layer & (~rest | swept_points(model, advance))
 
 
 def split_band(
@@ -283,17 +303,18 @@ def _contact_points_after(
 
 def _settled(model: CuttingModel, damage: DamageState, removed: np.ndarray) -> np.ndarray:
     """Broken points the removal left behind (and those settled before), which the next chip's
-    test does not count: those next to the removed ones, the new surfaces' failure, and every
-    broken point linked to them through broken points (the far half of the band the chip split
-    along, `chip_points`), so that the next chip needs failure of its own."""
+    test does not count: those next to the removed ones, the new surfaces' failure, and under the
+    unilateral law every broken point linked to them through broken points (the far half of the
+    band the chip split along, `chip_points`), so that the next chip needs failure of its own."""
     graph = model.zone.graph
     left = model.failure.broken(damage) & ~removed
     near = removed.astype(float)
     for _ in range(2):
         near = near + graph.adjacency @ near
-    seeds = left & (near > 0)
-    labels = graph.components(left)
-    settled = np.isin(labels, np.unique(labels[seeds])) & left
+    settled = left & (near > 0)
+    if model.case.degradation_law == "unilateral":
+        labels = graph.components(left)
+        settled = np.isin(labels, np.unique(labels[settled])) & left
     if damage.chips.settled is not None:
         settled |= damage.chips.settled & ~removed
     return settled
