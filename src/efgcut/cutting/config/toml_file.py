@@ -170,9 +170,24 @@ def expected(key: str) -> str:
     return f"{kind} (default {shown})"
 
 
+def _numeric(key: str) -> bool:
+    """Whether a setting takes numbers (alone or in a list), not a text."""
+    annotation = str(CuttingCase.model_fields[key].annotation)
+    return not choices(key) and "str" not in annotation and ("int" in annotation or "float" in annotation)
+
+
+def _quoted_number(key: str, value) -> str | None:
+    """Why value is not what a number setting takes in a file: a text, even one that reads as a
+    number (TOML says what is a number; "300" in quotes is a text, perhaps a slip)."""
+    texts = [v for v in (value if isinstance(value, list) else [value]) if isinstance(v, str)]
+    if texts and _numeric(key):
+        return f"{texts[0]!r} is a text in quotes, where {key} takes a number (write it without quotes)"
+    return None
+
+
 def _check_values(settings: dict, where: dict, path: Path, text: str) -> None:
     for key, value in settings.items():
-        problem = value_problem(value, 1 if is_table_setting(key) else 0)
+        problem = value_problem(value, 1 if is_table_setting(key) else 0) or _quoted_number(key, value)
         if problem:
             raise EfgcutError(f"{place(path, text, where[key], key)}: {key}: {problem}. Fix: give {expected(key)}")
 
