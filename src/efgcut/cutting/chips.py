@@ -1,12 +1,16 @@
 """Consecutive chips: which material a completed chip consists of, and its removal from the model.
 
 When the failure model reports a complete chip, the chip is found on the connectivity graph of
-the chip zone, in the uncut layer (above the cutting plane): the material on the tool's side of
-the failure path that links the tool tip to the free surface, closed at the crack's root by the
-tool and the tip's neighbourhood, and the layer material the tool has passed through (whose
-undeformed place it occupies). Under the unilateral law the path itself, a smeared crack's band,
-is split along its middle (`chip_points`): its far half stays with the workpiece as broken
-material that still carries compression, settled: the next chip's test does not count it.
+the chip zone, in the uncut layer (above the cutting plane), from the failure path that links the
+tool tip to the free surface (`chip_points`). Under the symmetric law, whose broken material no
+longer carries compression, the chip is the whole path, whatever part of the layer it cuts off
+from the rest, and the layer material the tool has passed through (whose undeformed place it
+occupies); under the paper's instant degradation that path is a wide zone rather than a line (how
+far ahead of the tip it reaches: docs/benchmarks.md, "Cutting core"). Under the unilateral law the
+chip is the material on the tool's side of the path, the separation closed at the crack's root by
+the tool and the tip's neighbourhood, with the path itself, a smeared crack's band, split along
+its middle: its far half stays with the workpiece as broken material that still carries
+compression, settled: the next chip's test does not count it.
 
 Removing the chip (`remove_chip`) is done on the fixed cloud rather than by deleting nodes:
 
