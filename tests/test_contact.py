@@ -205,6 +205,13 @@ def test_the_machined_surface_passes_under_the_edge():
     assert b.gap[0] == pytest.approx(a.gap[0]) and np.allclose(b.normal, a.normal)
 
 
+def _bottomed_tool(rake_deg, clearance_deg, R, depth):
+    """A tool with edge radius R whose arc's lowest point is at (0, -depth)."""
+    placed = RigidTool.on_plane(rake_deg, clearance_deg, R, (0.0, 0.0))  # the arc bottoms out at y = 0
+    bottom = placed.apex(0.0) - [0.0, R]
+    return RigidTool(rake_deg, clearance_deg, R, (placed.tip[0] - bottom[0], placed.tip[1] - bottom[1] - depth))
+
+
 def _half_plane(nx, ny, width, height, E, nu=0.3):
     """A block [-width/2, width/2] x [-height, 0] clamped at its bottom: deep enough against a
     contact half-width of a few hundredths to stand for a half-plane."""
@@ -226,9 +233,7 @@ def test_rounded_edge_pressed_into_a_half_plane_matches_hertz(depth):
     E, R = 1000.0, 2.0
     region, K = _half_plane(81, 41, 1.0, 0.5, E)
     slaves = np.column_stack([np.linspace(-0.3, 0.3, 601), np.zeros(601)])  # 1 um apart
-    placed = RigidTool.on_plane(0.0, 30.0, R, (0.0, 0.0))  # the arc bottoms out at y = 0 ...
-    bottom = placed.apex(0.0) - [0.0, R]
-    tool = RigidTool(0.0, 30.0, R, (placed.tip[0] - bottom[0], placed.tip[1] - depth))  # ... now at (0, -depth)
+    tool = _bottomed_tool(0.0, 30.0, R, depth)
     # 1e4 E per unit length of surface: the penetration is 1e-4 of the indentation
     law = ContactLaw(alpha_n=1e4 * E * 1e-3, alpha_t=1e4 * E * 1e-3, mu=0.0)
     u, resp, res = _press(region, K, slaves, law, tool, 0.0, iters=40)
@@ -327,9 +332,7 @@ def _edge_and_flank_tool(depth):
     (0, -depth), and the profile h(x) of its underside above that point: the arc up to its tangent
     point with the flank x_t = -R sin(alpha) behind, the flank's straight line beyond."""
     R, alpha = _FLANK_R, np.deg2rad(_FLANK_ALPHA)
-    placed = RigidTool.on_plane(5.0, _FLANK_ALPHA, R, (0.0, 0.0))
-    bottom = placed.apex(0.0) - [0.0, R]
-    tool = RigidTool(5.0, _FLANK_ALPHA, R, (placed.tip[0] - bottom[0], placed.tip[1] - bottom[1] - depth))
+    tool = _bottomed_tool(5.0, _FLANK_ALPHA, R, depth)
     x_t = -R * np.sin(alpha)
 
     def profile(x):

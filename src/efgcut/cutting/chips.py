@@ -134,13 +134,9 @@ def chip_points(model: CuttingModel, damage: DamageState, advance: float) -> np.
         return _whole_band_chip(model, layer, path, advance)
     swept = layer & swept_points(model, advance)
     free = layer & ~path & ~swept & ~near
-    labels = zone.graph.components(free)
-    far = free & (ip[:, 0] > zone.x_tip + case.fine_ahead_mm - 3.0 * zone.h_fine)
-    if not far.any():
-        # the far end of the layer is broken too: nothing tells the rest of the layer from a
-        # cut-off part, so only the path leaves
+    rest = _rest_of_layer(model, free)
+    if rest is None:
         return path | swept
-    rest = np.isin(labels, np.unique(labels[far])) & free
     cut_off = free & ~rest
     keep = split_band(ip, path, rest, cut_off | swept, model.tool.query(ip, advance).gap)
     return (path & ~keep) | cut_off | swept
@@ -150,14 +146,23 @@ def _whole_band_chip(model: CuttingModel, layer: np.ndarray, path: np.ndarray, a
     """The chip under the symmetric law, whose broken material has lost its stiffness in
     compression too and cannot stay in the tool's way: the whole path, and what it alone cuts off
     from the rest of the layer."""
-    zone, ip = model.zone, model.region.points
     free = layer & ~path
-    labels = zone.graph.components(free)
+    rest = _rest_of_layer(model, free)
+    if rest is None:
+        return path | (layer & swept_points(model, advance))
+    return layer & (~rest | swept_points(model, advance))
+
+
+def _rest_of_layer(model: CuttingModel, free: np.ndarray) -> np.ndarray | None:
+    """(n_ip,) the free points (a mask) linked through free points to the far end of the fine
+    zone: the rest of the layer, which a chip leaves behind; None if no free point is that far
+    (the far end of the layer is broken too, and nothing tells the rest from a cut-off part)."""
+    zone, ip = model.zone, model.region.points
     far = free & (ip[:, 0] > zone.x_tip + model.case.fine_ahead_mm - 3.0 * zone.h_fine)
     if not far.any():
-        return path | (layer & swept_points(model, advance))
-    rest = np.isin(labels, np.unique(labels[far])) & free
-    return layer & (~rest | swept_points(model, advance))
+        return None
+    labels = zone.graph.components(free)
+    return np.isin(labels, np.unique(labels[far])) & free
 
 
 def split_band(
