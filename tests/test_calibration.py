@@ -142,15 +142,19 @@ def synthetic_points(truth: float, thetas, base: dict, noise=None) -> list[Measu
 
 
 BASE = {"nodes": 600, "rake_deg": 0.0, "failure_length_mm": 0.035}  # the start: 30 % below the truth
+# The peak force moves in steps of one increment's force rise (docs/calibration.md): at the default
+# 0.5 um a failure length anywhere in 0.043-0.05 mm gives the same forces on this cloud, so a fit
+# can only be asked to find the truth back where the increment is fine enough to tell them apart.
+FINE = {**BASE, "increment_mm": 0.00002}
 
 
 @pytest.mark.slow
 def test_forces_computed_at_a_known_failure_length_are_fitted_back_from_another_start(tmp_path):
     truth = 0.05
-    points = synthetic_points(truth, [15.0, 45.0, 90.0], BASE)
-    p = parameter("failure_length_mm", None, BASE, points)  # default bounds around the start 0.035
+    points = synthetic_points(truth, [15.0, 45.0, 90.0], FINE)
+    p = parameter("failure_length_mm", None, FINE, points)  # default bounds around the start 0.035
     assert p.lo < truth < p.hi and abs(p.start / truth - 1) > 0.25
-    result = calibrate(tmp_path / "c", BASE, points, [p], jobs=1, tolerance=1e-3, loo=False)
+    result = calibrate(tmp_path / "c", FINE, points, [p], jobs=1, tolerance=1e-3, loo=False)
     fitted = result["fitted"]["failure_length_mm"]
     assert fitted == pytest.approx(truth, rel=0.03)
     assert result["residual_summary"]["mean_abs"] < 0.01
