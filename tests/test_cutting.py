@@ -8,7 +8,7 @@ import pytest
 from efgcut.contact import OPEN, tangent_blocks
 from efgcut.cutting import simulation as sim
 from efgcut.cutting.config import make_case
-from efgcut.cutting.equilibrium import Counters, Equilibrium, LowRankTangent, NewtonFailure
+from efgcut.cutting.equilibrium import STICK_CONTINUATION, Counters, Equilibrium, LowRankTangent, NewtonFailure
 from efgcut.cutting.failure import AveragedStress, InstantFailure, InstantState, LocalStress, stiffness_change
 from efgcut.cutting.geometry import build_workpiece
 from efgcut.cutting.model import ContactPointKind, build_model, contact_points
@@ -135,6 +135,64 @@ def test_forced_divergence_recovers_by_cutback(monkeypatch, coarse_model):
     steps = np.diff([0.0] + [h["advance_mm"] for h in r.history])
     assert steps.min() == pytest.approx(coarse_model.case.increment_mm / 4)
     assert steps.max() == pytest.approx(coarse_model.case.increment_mm)
+
+
+def _loaded_state(model, increments: int = 3):
+    """A stepper after a few converged increments, with the tool in contact."""
+    stepper = sim.Stepper(model)
+    for _ in range(increments):
+        assert stepper.step()
+    assert stepper.state.n_active > 0
+    return stepper
+
+
+def test_a_failed_newton_converges_again_through_a_softer_stick(monkeypatch, coarse_model):
+    stepper = _loaded_state(coarse_model)
+    state, eq, law = stepper.state, stepper.eq, coarse_model.contact_law
+    target = state.advance + coarse_model.case.increment_mm
+    plain = eq.solve(state, state.u, target)
+    original, sticks = Equilibrium._newton, []
+
+    def cycling_once(self, base, u0, advance):
+        sticks.append(self.model.contact_law.alpha_t)
+        if len(sticks) == 1:
+            raise NewtonFailure("stick and slip cycling")
+        return original(self, base, u0, advance)
+
+    monkeypatch.setattr(Equilibrium, "_newton", cycling_once)
+    got = eq.solve(state, state.u, target)
+    # the softer stick first, from the same start, then the true one from its solution
+    assert sticks == [law.alpha_t, law.alpha_t / STICK_CONTINUATION, law.alpha_t]
+    assert stepper.counters.stick_continuations == 1
+    assert got.relative_residual <= coarse_model.case.newton_rtol
+    # the same equations: the same solution as the plain solve
+    assert np.abs(got.u - plain.u).max() <= 1e-6 * np.abs(plain.u).max()
+    assert got.response.force.sum(axis=0) == pytest.approx(plain.response.force.sum(axis=0), rel=1e-6)
+
+
+@pytest.mark.parametrize("friction, tries", [(0.0, ["first"]), (0.5, ["first", "second"])])
+def test_a_newton_failure_without_friction_or_through_the_softer_stick_is_the_first_one(monkeypatch, friction, tries):
+    model = build_model(make_case(**COARSE, friction=friction))
+    stepper = _loaded_state(model)
+    state, failures, seen = stepper.state, iter(["first", "second"]), []
+
+    def fails(self, base, u0, advance):
+        seen.append(next(failures))
+        raise NewtonFailure(seen[-1])
+
+    monkeypatch.setattr(Equilibrium, "_newton", fails)
+    with pytest.raises(NewtonFailure, match="^first$"):
+        stepper.eq.solve(state, state.u, state.advance + model.case.increment_mm)
+    assert seen == tries and stepper.counters.stick_continuations == 0
+
+
+def test_the_experiments_edge_at_theta_75_forms_its_first_chip():
+    # rake 5, a 0.05 mm edge, the default cloud: the onset of the chip fails thousands of points
+    # in one check, and Newton on the softened workpiece cycled between stick and slip at every
+    # advance down to the smallest increment (a ConvergenceError before the first chip)
+    r = sim.simulate(build_model(make_case(rake_deg=5.0, fibre_angle_deg=75.0, edge_radius_mm=0.05)))
+    assert r.chip_complete and r.counters.stick_continuations >= 1
+    assert r.peak_cutting_force > 0.0
 
 
 def test_max_cutbacks_zero_raises_clear_error(monkeypatch):

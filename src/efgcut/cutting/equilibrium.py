@@ -39,6 +39,12 @@ from .tool import TOOL_PARTS
 # costs an extra right-hand side, against a numeric refactorisation, and every later solve
 # carries it (the costs, and the limits that ran equally fast: docs/benchmarks.md, "Cutting core").
 DAMAGE_UPDATE_MAX_NEW = 24
+#: A Newton solve that fails is tried again through a softer stick: first with the stick penalty
+#: divided by this, from the same start, then with the true one from that solution. Where a
+#: failure check has softened much of the material under the tool, stick and slip can switch back
+#: and forth on the contact points from one iterate to the next while the same equations converge
+#: from the softer stick's field (measured: docs/benchmarks.md, "Cutting core").
+STICK_CONTINUATION = 10.0
 
 
 class NewtonFailure(Exception):
@@ -57,6 +63,7 @@ class Counters:
     back_substitutions: int = 0  # solve calls on a factorisation (a multi-column solve counts once)
     failure_loops: int = 0
     damage_updates: int = 0  # failure checks absorbed as low-rank updates (no factorisation)
+    stick_continuations: int = 0  # failed solves that converged through a softer stick
     times: dict = field(
         default_factory=lambda: {
             "factorization": 0.0,
@@ -317,6 +324,29 @@ class Equilibrium:
         return Residual(x, resp, r, f_ext, q.part)
 
     def solve(self, base, u0: np.ndarray, advance: float) -> NewtonResult:
+        """Full Newton from u0 to a relative residual below case.newton_rtol (at least one
+        iteration); if that fails and the contact has friction, again from the solution with a
+        softer stick (STICK_CONTINUATION): the result solves the same equations either way. Raises
+        the first NewtonFailure if neither gets there."""
+        try:
+            return self._newton(base, u0, advance)
+        except NewtonFailure as why:
+            law = self.model.contact_law
+            if law.mu <= 0.0 or law.alpha_t <= 0.0:
+                raise
+            softer = replace(law, alpha_t=law.alpha_t / STICK_CONTINUATION)
+            eased = Equilibrium(
+                replace(self.model, contact_law=softer), self.K, self.tangent, self.counters, self.force_scale
+            )
+            try:
+                start = eased._newton(base, u0, advance)
+                result = self._newton(base, start.u, advance)
+            except NewtonFailure:
+                raise why from None
+            self.counters.stick_continuations += 1
+            return replace(result, iterations=start.iterations + result.iterations)
+
+    def _newton(self, base, u0: np.ndarray, advance: float) -> NewtonResult:
         """Full Newton from u0 to a relative residual below case.newton_rtol (at least one
         iteration); raises NewtonFailure if it does not get there."""
         m, case = self.model, self.model.case
