@@ -5,10 +5,12 @@ import pytest
 from scipy.spatial import cKDTree
 
 from efgcut.assembly import assemble_stiffness
+from efgcut.cutting import chips as chips_module
 from efgcut.cutting.chips import (
     CONTACT_NODE_SHARE,
     active_nodes,
     chip_points,
+    held_by_nothing,
     node_share,
     remove_chip,
     split_band,
@@ -101,6 +103,44 @@ def test_removal_leaves_every_degree_of_freedom_supported_and_the_stiffness_regu
     assert pinned.any()
     off = K[pinned][:, ~pinned]
     assert off.nnz == 0 or np.abs(off.data).max() == 0.0
+
+
+def test_a_piece_that_a_chip_leaves_held_by_nothing_goes_with_it(first_chip, monkeypatch):
+    model = first_chip[0]
+    region, zone, case = model.region, model.zone, model.case
+    p = region.points
+    # a removal that is a ring round a small piece of material at the free surface, wider than
+    # two supports (on this coarse cloud the ring reaches below the cutting plane)
+    centre = np.array([zone.x_tip + 0.6, case.height_mm - 0.02])
+    r = np.linalg.norm(p - centre, axis=1)
+    island, ring = r < 0.06, (r >= 0.06) & (r < 0.5)
+    assert island.sum() >= 4
+    supported = np.abs(model.supports_stiffness.diagonal()).reshape(-1, 2).max(axis=1) > 0
+    assert np.array_equal(held_by_nothing(region, ring, supported), island)
+    assert not held_by_nothing(region, first_chip[3].damage.removed, supported).any()  # a real chip leaves none
+
+    damage, u = model.failure.initial_state(), np.zeros(region.n_dof)
+
+    def removal_of_ring():
+        return remove_chip(model, u, damage, model.stiffness_intact, ring, 0.0)
+
+    removal = removal_of_ring()
+    assert np.array_equal(removal.damage.removed, ring | island)
+    assert removal.points == int((ring | island).sum()) and removal.loose_points == int(island.sum())
+    assert removal.area_mm2 == pytest.approx(region.weights[ring | island].sum())
+    # without the guard the piece is nearly a rigid body, held only through the nodes of small
+    # share pinned beside it: a translation of its nodes costs under 1 % of their diagonal
+    # stiffness (0.0017 and 0.0008 measured); with it those nodes are pinned and fully held
+    monkeypatch.setattr(chips_module, "held_by_nothing", lambda *a: np.zeros(region.n_points, bool))
+    loose = removal_of_ring()
+    piece = (np.abs(region.phi[np.flatnonzero(island)]).max(axis=0).toarray().ravel() > 0) & ~loose.pinned_nodes
+    assert piece.sum() >= 4
+    for component in (0, 1):
+        shift = np.zeros(region.n_dof)
+        shift[component::2][piece] = 1.0
+        for K, held in ((loose.stiffness, False), (removal.stiffness, True)):
+            quotient = shift @ K @ shift / (shift @ (K.diagonal() * shift))
+            assert quotient == pytest.approx(1.0) if held else quotient < 0.01
 
 
 def test_a_removed_chip_carries_no_load_and_no_contact(first_chip):

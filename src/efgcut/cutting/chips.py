@@ -17,6 +17,10 @@ Removing the chip (`remove_chip`) is done on the fixed cloud rather than by dele
 - the chip's integration points get zero weight: they drop out of the stiffness (reassembled
   from the remaining points at their current damage), of the nonlocal averages and of every later
   failure check, and their failure state is frozen;
+- a piece of material the removal leaves held by nothing (points whose nodes no remaining point
+  shares with the supported body, `held_by_nothing`) leaves with the chip: the chip is found on
+  the graph of nearby integration points, the stiffness couples nodes, and a piece the former
+  leaves behind would be a rigid body in the latter;
 - its contact points go, and the new free surfaces (the crack face that is the next step, the
   machined surface under the chip) get new contact points, halfway between a removed and a
   remaining integration point; those on the machined surface see the edge rounded to at least a
@@ -47,6 +51,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 import scipy.sparse as sp
+from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from ..assembly import assemble_stiffness, vector_operator
@@ -202,6 +207,7 @@ class Removal:
     pinned_nodes: np.ndarray  # (n_nodes,) bool
     area_mm2: float
     points: int
+    loose_points: int = 0  # of which: points of a piece the chip left held by nothing (`held_by_nothing`)
 
 
 #: A node whose shape function is below this at every remaining integration point is pinned: it
@@ -227,6 +233,27 @@ def active_nodes(region, removed: np.ndarray) -> np.ndarray:
     return node_share(region, removed) >= MIN_NODE_SHARE
 
 
+def held_by_nothing(region, removed: np.ndarray, anchored: np.ndarray) -> np.ndarray:
+    """(n_ip,) the remaining integration points of pieces that nothing holds once `removed` is
+    gone: a rigid body whose stiffness is singular. The remaining points couple the nodes they
+    share (through their shape functions, on the nodes that stay active); a connected part of
+    those nodes without an `anchored` node ((n_nodes,) bool: one the supports hold) is such a piece.
+    The chip's path is found on the graph of nearby integration points, which can leave a few
+    points beside the chip whose nodes nothing else shares (the kept half of a band at the free
+    surface, say)."""
+    out = np.zeros(region.n_points, bool)
+    keep = np.flatnonzero(~removed)
+    active = np.flatnonzero(active_nodes(region, removed))
+    if not anchored[active].any():
+        return out  # nothing to tell a held piece by
+    coupled = (region.phi[keep][:, active] != 0).astype(np.int8).tocsr()
+    _, labels = connected_components(coupled.T @ coupled, directed=False)
+    held = np.isin(labels, np.unique(labels[anchored[active]]))
+    loose = coupled @ (~held).astype(np.int8) > 0
+    out[keep[loose]] = True
+    return out
+
+
 def remove_chip(
     model: CuttingModel,
     u: np.ndarray,
@@ -241,6 +268,12 @@ def remove_chip(
     region = model.region
     before = damage.chips.removed if damage.chips.removed is not None else np.zeros(region.n_points, bool)
     newly = chip & ~before
+    loose = np.zeros(region.n_points, bool)
+    if model.supports_stiffness is not None:
+        supported = np.abs(model.supports_stiffness.diagonal()).reshape(-1, 2).max(axis=1) > 0
+        # what nothing holds any more leaves with the chip: it would make the stiffness singular
+        loose = held_by_nothing(region, before | newly, supported)
+        newly |= loose
     points = np.flatnonzero(newly)
     area = float(region.weights[points].sum())
     removed = before | newly
@@ -278,7 +311,7 @@ def remove_chip(
         failure=model.failure.rebuilt(new_region),
         **slaves,
     )
-    return Removal(new_model, u, new_damage, stiffness, kept, ~active, area, int(points.size))
+    return Removal(new_model, u, new_damage, stiffness, kept, ~active, area, int(points.size), int(loose.sum()))
 
 
 def _contact_points_after(

@@ -407,8 +407,9 @@ class Stepper:
         if cut.increment is not None:
             self.energy.removed(chip, stored - chip - cut.increment.loaded_energy)
         n = self.chips.record(state, removal.area_mm2, removal.points).index
+        loose = f" ({removal.loose_points} of a piece it left held by nothing)" if removal.loose_points else ""
         self.emit(
-            f"# chip {n} removed at advance {state.advance:.6f} mm: {removal.points} integration points, "
+            f"# chip {n} removed at advance {state.advance:.6f} mm: {removal.points} integration points{loose}, "
             f"{removal.area_mm2:.4g} mm^2, {int(removal.pinned_nodes.sum())} nodes pinned"
         )
         if isinstance(cut.error, SolverError):
