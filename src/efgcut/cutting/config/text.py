@@ -45,13 +45,24 @@ def _example(key: str) -> str:
     return "VALUE" if default is None else f"{default:g}" if isinstance(default, float) else str(default)
 
 
-def _typed(key: str, t: str, text: str, what: str):
+def number_kind(key: str) -> str | None:
+    """What number a setting takes: "whole" (a count, an optional one such as chips too),
+    "number" (a real, alone, optional or in a table), or None (a text or a choice)."""
     kind = CuttingCase.model_fields[key].annotation
-    whole = kind is int or kind == int | None  # an optional count such as chips is a count too
+    if kind is int or kind == int | None:
+        return "whole"
+    if kind is float or "float" in str(kind):
+        return "number"
+    return None
+
+
+def _typed(key: str, t: str, text: str, what: str):
+    kind = number_kind(key)
+    whole = kind == "whole"
     try:
         if whole:
             return int(t)
-        if kind is float or "float" in str(kind):
+        if kind == "number":
             return float(t)
         return t
     except ValueError:

@@ -17,7 +17,7 @@ from pathlib import Path
 from ...errors import EfgcutError
 from .case import CuttingCase
 from .metadata import choices
-from .text import ALIASES, is_table_setting
+from .text import ALIASES, is_table_setting, number_kind
 
 LAYOUT = (
     "settings as `key = value` at the top level or under one [case] table, and for `efgcut sweep` "
@@ -156,7 +156,7 @@ def expected(key: str) -> str:
     elif is_table_setting(key):
         kind = "a list of numbers"
     else:
-        kind = "a whole number" if field.annotation is int or field.annotation == int | None else "a number"
+        kind = "a whole number" if number_kind(key) == "whole" else "a number"
     default = field.default
     shown = (
         "unset"
@@ -170,17 +170,11 @@ def expected(key: str) -> str:
     return f"{kind} (default {shown})"
 
 
-def _numeric(key: str) -> bool:
-    """Whether a setting takes numbers (alone or in a list), not a text."""
-    annotation = str(CuttingCase.model_fields[key].annotation)
-    return not choices(key) and "str" not in annotation and ("int" in annotation or "float" in annotation)
-
-
 def _quoted_number(key: str, value) -> str | None:
     """Why value is not what a number setting takes in a file: a text, even one that reads as a
     number (TOML says what is a number; "300" in quotes is a text, perhaps a slip)."""
     texts = [v for v in (value if isinstance(value, list) else [value]) if isinstance(v, str)]
-    if texts and _numeric(key):
+    if texts and number_kind(key) is not None:
         return f"{texts[0]!r} is a text in quotes, where {key} takes a number (write it without quotes)"
     return None
 
