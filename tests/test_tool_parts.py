@@ -145,13 +145,13 @@ def test_part_peaks_and_means_against_hand_computed_values():
 
     history = _history(
         [
-            # advance, chips, Fc, Ft, (Fc, Ft, contacts) for rake, edge, flank
-            (0.0, 0, 0.0, 0.0, (0.0, 0.0, 0), (0.0, 0.0, 0), (0.0, 0.0, 0)),
-            (1.0, 0, 9.0, -3.0, (6.0, -4.0, 2), (2.0, 2.0, 1), (1.0, -1.0, 1)),
-            (2.0, 1, 7.0, 1.0, (5.0, -1.0, 2), (1.0, 1.0, 1), (1.0, 1.0, 1)),  # first chip completes
-            (2.0, 1, 0.0, 0.0, (0.0, 0.0, 0), (0.0, 0.0, 0), (0.0, 0.0, 0)),  # after its removal
-            (3.0, 1, 4.0, 2.0, (4.0, 0.0, 1), (0.0, 0.0, 0), (0.0, 2.0, 1)),
-            (5.0, 2, 4.0, 2.0, (4.0, 0.0, 1), (0.0, 0.0, 0), (0.0, 2.0, 1)),  # second chip
+            # advance, chips, Fc, Ft, (Fc, Ft, contacts) for rake, edge, flank, segment
+            (0.0, 0, 0.0, 0.0, (0.0, 0.0, 0), (0.0, 0.0, 0), (0.0, 0.0, 0), (0.0, 0.0, 0)),
+            (1.0, 0, 9.0, -3.0, (6.0, -4.0, 2), (2.0, 2.0, 1), (1.0, -1.0, 1), (0.0, 0.0, 0)),
+            (2.0, 1, 7.0, 1.0, (5.0, -1.0, 2), (1.0, 1.0, 1), (1.0, 1.0, 1), (0.0, 0.0, 0)),  # first chip completes
+            (2.0, 1, 0.0, 0.0, (0.0, 0.0, 0), (0.0, 0.0, 0), (0.0, 0.0, 0), (0.0, 0.0, 0)),  # after its removal
+            (3.0, 1, 5.0, 1.5, (4.0, 0.0, 1), (0.0, 0.0, 0), (0.0, 2.0, 1), (1.0, -0.5, 1)),
+            (5.0, 2, 5.0, 1.5, (4.0, 0.0, 1), (0.0, 0.0, 0), (0.0, 2.0, 1), (1.0, -0.5, 1)),  # second chip
         ]
     )
     chips = [SimpleNamespace(advance_mm=2.0), SimpleNamespace(advance_mm=5.0)]
@@ -163,11 +163,16 @@ def test_part_peaks_and_means_against_hand_computed_values():
     assert parts["rake"]["mean_cutting_force"] == pytest.approx(10.0 / 3.0)
     assert parts["flank"]["mean_thrust_force"] == pytest.approx(5.0 / 3.0)
     assert parts["edge"]["mean_cutting_force"] == 0.0
+    # a chip wedged on the rake face: (0 + 1) / 2 * 1 + 1 * 2 = 2.5 and -1.25 over 3 mm
+    assert parts["segment"]["mean_cutting_force"] == pytest.approx(2.5 / 3.0)
+    assert parts["segment"]["mean_thrust_force"] == pytest.approx(-1.25 / 3.0)
     assert parts["rake"]["contact_share"] == 1.0 and parts["edge"]["contact_share"] == 0.0
+    assert parts["segment"]["contact_share"] == 1.0
     for force in ("cutting", "thrust"):
         total = sum(parts[p][f"mean_{force}_force"] for p in TOOL_PARTS)
         assert total == pytest.approx(result.steady[f"mean_{force}_force"])
-    assert edge_flank_thrust_share(result) == pytest.approx(1.0)  # all the thrust on the flank
+    # the flank carries 5 / 3, the segment pulls -1.25 / 3: (0 + 5 / 3) / (3.75 / 3)
+    assert edge_flank_thrust_share(result) == pytest.approx(5.0 / 3.75)
     single = SimpleNamespace(history=history[:3], chips=chips[:1], steady=None)
     assert tool_parts(single)["rake"]["mean_cutting_force"] is None
     assert edge_flank_thrust_share(single) is None

@@ -71,6 +71,7 @@ from .equilibrium import (
 )
 from .failure import ChipMasks, DamageState
 from .model import ContactPointKind, CuttingModel
+from .segment import WedgeAngle, wedged_segment
 
 
 @dataclass(frozen=True)
@@ -88,6 +89,11 @@ class ChipRecord:
     # how far the chip's material had moved beyond small strain when it completed
     # (`SmallStrainCheck`); None where not measured
     small_strain: SmallStrainCheck | None = None
+    # detached_chip = "wedged": the angle (deg) between the rake face and the chip's crack face,
+    # and whether the wedge locked (the chip stayed on the rake face until the next); None where
+    # not measured
+    wedge_angle_deg: float | None = None
+    wedged: bool | None = None
 
     def as_dict(self) -> dict:
         return {
@@ -100,6 +106,7 @@ class ChipRecord:
             "peak_cutting_force": self.peak_cutting_force,
             "peak_thrust_force": self.peak_thrust_force,
             **(self.small_strain.as_dict() if self.small_strain is not None else {}),
+            **({"wedge_angle_deg": self.wedge_angle_deg, "wedged": self.wedged} if self.wedged is not None else {}),
         }
 
 
@@ -364,6 +371,7 @@ def remove_chip(
         region=new_region,
         failure=model.failure.rebuilt(new_region),
         anchor_springs=anchors,
+        segment=None,  # an earlier chip wedged on the rake face is pushed off by this one
         **slaves,
     )
     return Removal(new_model, u, new_damage, stiffness, kept, ~active, area, int(points.size), int(loose.sum()))
@@ -474,6 +482,9 @@ class ChipCut:
     removal: Removal
     increment: Increment | None
     error: NewtonFailure | SolverError | None = None
+    #: with detached_chip = "wedged": the wedge the chip made with the rake face (None if not
+    #: measured); whether it locked is whether removal.model.segment is set
+    wedge: WedgeAngle | None = None
 
 
 def cut_chip(
@@ -507,6 +518,30 @@ def cut_chip(
         # like a solve that does not converge, it ends the cut with what has converged
         strategy = initial_tangent(tangent, new, removal.stiffness, counters, patterns)[0]
         eq = Equilibrium(new, removal.stiffness, strategy, counters, force_scale)
-        return ChipCut(removal, solve_increment(new, base, eq, removal.stiffness, state.advance, counters))
+        inc = solve_increment(new, base, eq, removal.stiffness, state.advance, counters)
     except (NewtonFailure, SolverError) as why:
         return ChipCut(removal, None, why)
+    if new.case.detached_chip != "wedged":
+        return ChipCut(removal, inc)
+    # The chip's fracture releases the load first, as without the segment; the segment then sits
+    # on the crack face where it sprang back to (every gap zero: the state stays in equilibrium),
+    # and the tool's next moves press it in. Placed on the face before the spring-back instead,
+    # it would take the whole released load at once: Newton then chattered between open and
+    # closed points of the face (measured: theta 15, 4,000 nodes, no convergence in 30 iterations
+    # right after the removal).
+    segment, wedge = _segment_of(new, inc.state.slave_positions, len(kept), state.advance)
+    if segment is None:
+        return ChipCut(removal, inc, wedge=wedge)
+    held = replace(new, segment=segment)
+    inc = replace(inc, equilibrium=inc.equilibrium.on(held))
+    return ChipCut(replace(removal, model=held), inc, wedge=wedge)
+
+
+def _segment_of(model: CuttingModel, positions: np.ndarray, first_new: int, advance: float):
+    """The chip just removed as a segment wedged on the rake face (`efgcut.cutting.segment`), and
+    its wedge angle: its crack face is the contact points the removal added (from index
+    first_new on) above the separation, at their positions (n_slaves, 2) now."""
+    new = np.arange(first_new, model.n_slaves)
+    new = new[~model.slave_below[new]]
+    hint = model.region.points[model.slave_owner[new]] - model.slave_points[new]
+    return wedged_segment(model.tool, new, positions[new], hint, advance, model.case.friction)

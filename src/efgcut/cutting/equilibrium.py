@@ -306,6 +306,11 @@ class Equilibrium:
         self.model, self.K, self.tangent, self.counters = model, stiffness, tangent, counters
         self.force_scale = force_scale
 
+    def on(self, model: CuttingModel) -> Equilibrium:
+        """This equilibrium for a model that differs only in what the contact points meet (the
+        same stiffness, tangent and contact rows: a chip wedged on the rake face added)."""
+        return Equilibrium(model, self.K, self.tangent, self.counters, self.force_scale)
+
     def damaged(self, stiffness: sp.csr_matrix, change: StiffnessChange, base_tangent: np.ndarray) -> Equilibrium:
         tangent = self.tangent.damaged(stiffness, change, base_tangent)
         return Equilibrium(self.model, stiffness, tangent, self.counters, self.force_scale)
@@ -315,7 +320,7 @@ class Equilibrium:
         t = time.perf_counter()
         m = self.model
         x = m.slave_points + (m.slave_rows @ u).reshape(-1, 2)
-        q = m.tool.query(x, advance, m.slave_below)
+        q = m.contact_query(x, advance)
         slip = x - base.slave_positions - np.array([advance - base.advance, 0.0])
         resp = contact_response(q.gap, q.normal, q.dnormal, slip, base.tangential, m.contact_law)
         f_ext = m.slave_rows.T @ resp.force.ravel()

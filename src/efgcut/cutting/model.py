@@ -27,7 +27,8 @@ from .config import CuttingCase, make_case
 from .failure import CuttingZone, FailureModel, build_cutting_zone, build_failure
 from .geometry import Workpiece, build_workpiece
 from .resources import check_resources
-from .tool import RigidTool
+from .segment import WedgedSegment
+from .tool import RigidTool, ToolQuery
 
 MIN_SUPPORT_SPACINGS = 1.05
 
@@ -70,11 +71,21 @@ class CuttingModel:
     #: after a chip's removal: (n_dof,) the weak springs (N/mm per mm) that hold the nodes the
     #: removed material reached (`chips.ANCHOR_STIFFNESS`), part of the stiffness solved
     anchor_springs: np.ndarray | None = None
+    #: with detached_chip = "wedged": the last chip, locked on the rake face, whose crack face the
+    #: tool pushes through it until the next chip (`efgcut.cutting.segment`); None otherwise
+    segment: WedgedSegment | None = None
     timings: dict = field(default_factory=dict, compare=False)
 
     @property
     def n_slaves(self) -> int:
         return len(self.slave_points)
+
+    def contact_query(self, x: np.ndarray, advance: float) -> ToolQuery:
+        """Gap, normal and tool part of every contact point at its position x (n_slaves, 2), the
+        tool advanced to `advance`: against the tool and, where there is one, the chip wedged on
+        its rake face (the nearer of the two)."""
+        q = self.tool.query(x, advance, self.slave_below)
+        return q if self.segment is None else self.segment.merged(q, x, advance)
 
 
 @with_serial_openblas

@@ -153,7 +153,12 @@ def _touching_share(rows: list[dict], column: str) -> float:
 def _part_fields() -> tuple[ResultField, ...]:
     """The results.csv columns (and API attributes) of tool_parts, read from summary.json."""
     words = {"cutting": "Fc", "thrust": "Ft"}
-    where = {"rake": "the rake face", "edge": "the rounded edge", "flank": "the clearance face"}
+    where = {
+        "rake": "the rake face",
+        "edge": "the rounded edge",
+        "flank": "the clearance face",
+        "segment": "a detached chip wedged on the rake face (detached_chip = wedged)",
+    }
     fields = []
     for stat, when, label in (
         (
@@ -184,7 +189,8 @@ PART_FIELDS: tuple[ResultField, ...] = (
         "tool_parts",
         "-",
         "the forces by the part of the tool that carries them (rake, edge: the rounded edge, zero "
-        "for a sharp tool; flank: the clearance face), each part's forces summing to Fc and Ft: "
+        "for a sharp tool; flank: the clearance face; segment: a detached chip wedged on the rake face, "
+        "zero unless detached_chip = wedged), each part's forces summing to Fc and Ft: "
         "per part peak_cutting_force and peak_thrust_force (N/mm; until the first chip completed, "
         "the value of largest magnitude with its sign), mean_cutting_force and mean_thrust_force "
         "(N/mm, after the first chip, over steady_advance_mm) and contact_share (the share of that "

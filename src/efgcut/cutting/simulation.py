@@ -225,10 +225,30 @@ class ChipTally:
         """Whether the chip being completed is the last the cut wants."""
         return len(self.records) + 1 >= self.wanted
 
-    def record(self, state: State, area: float, points: int, small_strain: SmallStrainCheck | None) -> ChipRecord:
+    def record(
+        self,
+        state: State,
+        area: float,
+        points: int,
+        small_strain: SmallStrainCheck | None,
+        wedge: tuple[float | None, bool] | None = None,
+    ) -> ChipRecord:
+        """wedge: with detached_chip = "wedged", the chip's wedge angle (deg; None if not measured)
+        and whether it locked."""
         fc, ft = state.forces
+        angle, wedged = wedge if wedge is not None else (None, None)
         chip = ChipRecord(
-            len(self.records) + 1, state.advance, area, points, fc, ft, self.peak[0], self.peak[1], small_strain
+            len(self.records) + 1,
+            state.advance,
+            area,
+            points,
+            fc,
+            ft,
+            self.peak[0],
+            self.peak[1],
+            small_strain,
+            angle,
+            wedged,
         )
         self.records.append(chip)
         return chip
@@ -411,12 +431,19 @@ class Stepper:
         if cut.increment is not None:
             self.energy.removed(chip, stored - chip - cut.increment.loaded_energy)
         check = SmallStrainCheck.of(self.model.region, state.u, gone)
-        n = self.chips.record(state, removal.area_mm2, removal.points, check).index
+        wedge = None
+        if self.case.detached_chip == "wedged":
+            wedge = (cut.wedge.beta_deg if cut.wedge is not None else None, removal.model.segment is not None)
+        n = self.chips.record(state, removal.area_mm2, removal.points, check, wedge).index
         loose = f" ({removal.loose_points} of a piece it left held by nothing)" if removal.loose_points else ""
         self.emit(
             f"# chip {n} removed at advance {state.advance:.6f} mm: {removal.points} integration points{loose}, "
             f"{removal.area_mm2:.4g} mm^2, {int(removal.pinned_nodes.sum())} nodes pinned"
         )
+        if wedge is not None:
+            angle = "not measured" if wedge[0] is None else f"{wedge[0]:.1f} deg"
+            held = "locks: it stays on the rake face" if wedge[1] else "does not lock: it leaves"
+            self.emit(f"# chip {n}: wedge angle with the rake face {angle}; {held}")
         if isinstance(cut.error, SolverError):
             return self._end(
                 StopReason.NO_CONVERGENCE,
@@ -512,7 +539,7 @@ def _free_advance(model: CuttingModel, state: State, most: float) -> float:
         return most
     d, tol = 0.0, 0.01 * model.case.increment_mm
     for _ in range(200):
-        gap = float(model.tool.query(state.slave_positions, state.advance + d, model.slave_below).gap.min())
+        gap = float(model.contact_query(state.slave_positions, state.advance + d).gap.min())
         if gap <= tol or d >= most:
             break
         d += gap

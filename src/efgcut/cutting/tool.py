@@ -7,8 +7,9 @@ the tip with an arc tangent to both faces and leaves the faces where they were. 
 distance is exact: negative inside the tool.
 
 A query also says which part of the tool each point is nearest (`ToolPart`: the rake face, the
-rounded edge, the clearance face), so that a contact force can be booked to the part that carries
-it; the contact law itself knows nothing of parts.
+rounded edge, the clearance face; a detached chip wedged on the rake face, which moves with the
+tool, is the fourth, `efgcut.cutting.segment`), so that a contact force can be booked to the part
+that carries it; the contact law itself knows nothing of parts.
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ class ToolPart(enum.IntEnum):
     RAKE = 0  # the rake face
     EDGE = 1  # the rounded cutting edge (none on a sharp tool)
     FLANK = 2  # the clearance (flank) face
+    SEGMENT = 3  # a detached chip wedged on the rake face (`efgcut.cutting.segment`), moving with the tool
 
     @property
     def label(self) -> str:

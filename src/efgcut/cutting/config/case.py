@@ -440,6 +440,14 @@ class CuttingCase(BaseModel):
         description="stop once the tool has advanced this far; at most fine_ahead_mm - depth_mm, so that "
         "every chip forms in the fine zone; unset = stop after `chips` chips",
     )
+    detached_chip: Literal["leaves", "wedged"] = Field(
+        "leaves",
+        json_schema_extra=_unit("-"),
+        description="consecutive chips: what a completed chip does. leaves: it is removed; wedged: if the "
+        "wedge it makes between the rake face and its crack face locks under friction (friction >= "
+        "tan(beta / 2), beta measured), it stays on the rake face as a rigid extension of the tool, "
+        "pushing the crack face, until the next chip completes (experimental; docs/model.md, sec. 5.8)",
+    )
     max_newton_iterations: int = Field(
         30,
         ge=1,
@@ -936,6 +944,12 @@ def _above_resolution(c: CuttingCase, setting: str, why: str, otherwise: str) ->
 
 
 def _check_failure(c: CuttingCase) -> None:
+    if c.detached_chip == "wedged" and _chips_wanted(c)[0] <= 1:
+        _bad(
+            "detached_chip",
+            "'wedged' acts on a chip once it is complete and the tool cuts on; this case stops at the first chip",
+            "set chips to 2 or more, or cut_length_mm, or use detached_chip = 'leaves'",
+        )
     if c.failure_model == "seed" and c.degradation_law != "symmetric":
         _bad(
             "degradation_law",
