@@ -177,3 +177,63 @@ def test_the_summary_reports_the_balance_through_the_schema(two_chips):
     assert sum(c["failure_dissipation"] for c in shares) == pytest.approx(last["D_failure_Nmm_per_mm"])
     assert sum(c["new_surface_mm"] for c in shares) == pytest.approx(surface)
     assert all(c["per_surface"] > 0 for c in shares)
+
+
+@pytest.fixture(scope="module")
+def unilateral_cut():
+    """Coarse, two chips, the unilateral law: cracks close and open again under the tool."""
+    return simulate(build_model(make_case(nodes=1200, fibre_angle_deg=45.0, chips=2, degradation_law="unilateral")))
+
+
+def test_closure_release_is_the_share_of_the_points_whose_cracks_only_closed_or_opened(unilateral_cut):
+    from dataclasses import replace
+
+    from efgcut.cutting.energy import closure_release
+
+    m, final = unilateral_cut.final_model, unilateral_cut.final
+    damage = final.damage
+    u = final.u
+    damaged = np.flatnonzero((damage.modes != 0) & (m.region.weights > 0))
+    assert damaged.size > 20
+    rng = np.random.default_rng(7)
+    flip = rng.choice(damaged, 10, replace=False)
+    fail = np.flatnonzero((damage.modes == 0) & (m.region.weights > 0))[:5]
+    # new: ten damaged points' closure bits flipped (their cracks closed or opened), five intact
+    # points failed as the first damaged one did, one of them taking closure bits with its failure
+    bits = damage.closure.bits.copy()
+    bits[flip] ^= 0b111  # every crack family's bit: the one of the point's failure among them
+    bits[fail[0]] = 0b111
+    modes = damage.modes.copy()
+    modes[fail] |= modes[damaged[0]]
+    new = replace(damage, modes=modes, closure=replace(damage.closure, bits=bits))
+    only = np.zeros(m.region.n_points, bool)
+    only[flip] = True
+    expected = chip_energy(m, u, damage, only) - chip_energy(m, u, new, only)
+    assert expected != 0.0
+    assert closure_release(m, u, damage, new) == pytest.approx(expected, rel=1e-12)
+    # the rest of the change, the failure's, is that of the failed points
+    failed = np.zeros(m.region.n_points, bool)
+    failed[fail] = True
+    rest = chip_energy(m, u, damage, failed) - chip_energy(m, u, new, failed)
+    total = degradation_release(m, u, damage, new)
+    assert total == pytest.approx(expected + rest, rel=1e-10)
+    assert closure_release(m, u, damage, damage) == 0.0
+
+
+def test_under_the_unilateral_law_closure_is_booked_apart_and_failure_only_dissipates(unilateral_cut):
+    result = unilateral_cut
+    terms = {c: _column(result, c) for c in ENERGY_COLUMNS}
+    W = terms["W_tool_Nmm_per_mm"]
+    closed = sum(terms[c] for c in ENERGY_COLUMNS if c not in ("W_tool_Nmm_per_mm", "U_supports_Nmm_per_mm"))
+    np.testing.assert_allclose(closed, W, rtol=1e-12, atol=1e-14)
+    # closing cracks regain stiffness at a fixed displacement: energy the law adds (here more than
+    # the tool's work), booked to E_closure ...
+    assert terms["E_closure_Nmm_per_mm"][-1] < -W[-1]
+    # ... so that what remains, the failure's, never falls (it fell by 0.064 N mm/mm in one
+    # increment, to -0.094 at the end, while the two were one term)
+    assert np.all(np.diff(terms["D_failure_Nmm_per_mm"]) >= -1e-9 * W[-1])
+    assert terms["D_failure_Nmm_per_mm"][-1] > 0
+
+
+def test_the_symmetric_law_books_nothing_to_closure(two_chips):
+    assert np.all(_column(two_chips, "E_closure_Nmm_per_mm") == 0.0)

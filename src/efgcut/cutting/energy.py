@@ -23,9 +23,13 @@ Every term is cumulative from the start of the cut, in N mm per mm of cutting wi
 - E_released, the energy a removal releases from the workpiece that stays: the drop of U +
   U_contact from just before the removal to the first equilibrium without the chip, less E_chips'
   share (the remaining workpiece springs back from the tool it was loaded by through the chip).
-- D_failure, the remainder W - U - U_contact - D_friction - E_chips - E_released: what instant (or
-  progressive) degradation releases at fixed advance, and the round-off of the trapezoid rule where
-  the contact set or a point's stick/slip changes within an increment.
+- E_closure, under the unilateral law: what closure changes of cracks that did not fail further
+  release at fixed displacement (`closure_release`), negative where closing cracks regain
+  stiffness: energy the switch of the law adds, which no force supplies (zero under the
+  symmetric law).
+- D_failure, the remainder W - U - U_contact - D_friction - E_chips - E_released - E_closure: what
+  instant (or progressive) degradation releases at fixed advance, and the round-off of the
+  trapezoid rule where the contact set or a point's stick/slip changes within an increment.
 
 On an elastic, frictionless cut the discrete system is conservative, and D_failure is the
 trapezoid's error only: nil where the force is linear in the advance (fixed contact set).
@@ -33,7 +37,7 @@ trapezoid's error only: nil where the force is linear in the advance (fixed cont
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import scipy.sparse as sp
@@ -49,6 +53,7 @@ ENERGY_COLUMNS = (
     "D_friction_Nmm_per_mm",
     "E_chips_Nmm_per_mm",
     "E_released_Nmm_per_mm",
+    "E_closure_Nmm_per_mm",
     "D_failure_Nmm_per_mm",
 )
 
@@ -124,6 +129,23 @@ def degradation_release(model, u: np.ndarray, old, new) -> float:
     return chip_energy(model, u, old, mask) - chip_energy(model, u, new, mask)
 
 
+def closure_release(model, u: np.ndarray, old, new) -> float:
+    """The share of `degradation_release(model, u, old, new)` that closure changes alone release:
+    at the points whose failure did not change but whose closure bits did (a crack closing or
+    opening again), negative where closing cracks regain stiffness. A point that fails, or whose
+    damage grows, books its whole change to failure, the closure its failure takes with it
+    included. 0 without closure bits (symmetric law)."""
+    if new.closure is None or old.closure is None:
+        return 0.0
+    failed = np.zeros(model.region.n_points, bool)
+    failed[model.failure.changed_points(old, replace(new, closure=old.closure))] = True
+    only = (new.closure.bits != old.closure.bits) & ~failed
+    if not only.any():
+        return 0.0
+    before = replace(new, closure=replace(new.closure, bits=np.where(only, old.closure.bits, new.closure.bits)))
+    return degradation_release(model, u, before, new)
+
+
 @dataclass
 class EnergyLedger:
     """The cumulative terms of a cut, kept by the stepper: `advanced` after each converged
@@ -133,14 +155,19 @@ class EnergyLedger:
     friction: float = 0.0
     chips: float = 0.0
     released: float = 0.0
+    closure: float = 0.0
     advance: float = 0.0  # of the last state recorded
     force: float = 0.0  # its Fc
 
-    def advanced(self, advance: float, loaded_force: float, force: float, friction: float) -> None:
+    def advanced(
+        self, advance: float, loaded_force: float, force: float, friction: float, closure: float = 0.0
+    ) -> None:
         """An increment from the last state to `advance`: loaded_force is its Fc before its
-        failure checks (the end of the tool's move), force its converged Fc."""
+        failure checks (the end of the tool's move), force its converged Fc; closure what its
+        checks' closure changes released (`closure_release`)."""
         self.work += 0.5 * (self.force + loaded_force) * (advance - self.advance)
         self.friction += friction
+        self.closure += closure
         self.advance, self.force = advance, force
 
     def removed(self, chip: float, released: float) -> None:
@@ -148,14 +175,24 @@ class EnergyLedger:
         self.chips += chip
         self.released += released
 
-    def row(self, model, K: sp.spmatrix, u: np.ndarray, response: ContactResponse, release: float = 0.0) -> dict:
+    def row(
+        self,
+        model,
+        K: sp.spmatrix,
+        u: np.ndarray,
+        response: ContactResponse,
+        release: float = 0.0,
+        closure: float = 0.0,
+    ) -> dict:
         """The history columns at a state (u with stiffness K, contact `response`) of `model`;
-        release: what the state's damage releases beyond K's (`degradation_release`)."""
+        release: what the state's damage releases beyond K's (`degradation_release`), closure
+        the share of it its closure changes release (`closure_release`)."""
         U = elastic_energy(K, u) - release
         supports = 0.0 if model.supports_stiffness is None else elastic_energy(model.supports_stiffness, u)
         C = contact_energy(model.contact_law, response)
-        D = self.work - U - C - self.friction - self.chips - self.released
-        values = (self.work, U, supports, C, self.friction, self.chips, self.released, D)
+        E_closure = self.closure + closure
+        D = self.work - U - C - self.friction - self.chips - self.released - E_closure
+        values = (self.work, U, supports, C, self.friction, self.chips, self.released, E_closure, D)
         return dict(zip(ENERGY_COLUMNS, values, strict=True))
 
 
@@ -177,6 +214,7 @@ def energy_summary(history: list[dict], chips: list, depth_mm: float, steady: di
         "friction_dissipation": last["D_friction_Nmm_per_mm"],
         "chip_energy": last["E_chips_Nmm_per_mm"],
         "released_energy": last["E_released_Nmm_per_mm"],
+        "closure_energy": last["E_closure_Nmm_per_mm"],
         "failure_dissipation": last["D_failure_Nmm_per_mm"],
         "specific_cutting_energy": steady["mean_cutting_force"] / depth_mm if steady else None,
         "new_surface_mm": None,

@@ -30,7 +30,7 @@ import scipy.sparse as sp
 from ..contact import OPEN, SLIP, STICK, ContactResponse, contact_response, tangent_blocks
 from ..solver import PatternSolver, factorize
 from ..solver.lowrank import LowRankSolver
-from .energy import contact_energy, elastic_energy, friction_dissipation
+from .energy import closure_release, contact_energy, elastic_energy, friction_dissipation
 from .failure import DamageState, StiffnessChange, stiffness_change
 from .model import CuttingModel
 from .tool import TOOL_PARTS
@@ -417,6 +417,7 @@ class Increment:
     loaded_forces: tuple[float, float] = (0.0, 0.0)
     loaded_energy: float = 0.0
     friction_dissipation: float = 0.0
+    closure_release: float = 0.0  # what its checks' closure changes released (energy.closure_release)
 
     def caught_up(self, model: CuttingModel) -> Increment:
         """This increment with its equilibrium and stiffness brought up to its state's damage (the
@@ -476,6 +477,7 @@ def solve_increment(
     iterations = sol.iterations
     damage = base.damage
     loops = 0
+    closure = 0.0
     while True:
         t = time.perf_counter()
         new = failure.evaluate(sol.u, target, damage)
@@ -491,6 +493,7 @@ def solve_increment(
         counters.failure_loops += 1
         if loops > case.max_failure_loops:
             raise NewtonFailure(f"failure kept spreading after {case.max_failure_loops} re-equilibrations")
+        closure += closure_release(model, sol.u, damage, new)
         eq, K = _degraded(model, eq, K, damage, new, sol.response, counters)
         damage = new
         sol = eq.solve(base, sol.u, target)
@@ -512,5 +515,17 @@ def solve_increment(
     )
     friction = friction_dissipation(law, base.tangential, base.slave_positions, base.advance, sol.x, target, resp)
     return Increment(
-        state, eq, K, iterations, sol.relative_residual, loops, chip, damage, resp, loaded, loaded_energy, friction
+        state,
+        eq,
+        K,
+        iterations,
+        sol.relative_residual,
+        loops,
+        chip,
+        damage,
+        resp,
+        loaded,
+        loaded_energy,
+        friction,
+        closure,
     )

@@ -240,7 +240,9 @@ ENERGY_FIELDS: tuple[ResultField, ...] = (
         "the energy balance at the end of the cut, cumulative: tool_work (the integral of Fc over the "
         "advance), elastic_energy (1/2 u^T K u, supports included), contact_energy (stored in the "
         "contact penalty springs), friction_dissipation, chip_energy (left with the removed chips), "
-        "released_energy (released from the remaining workpiece by the removals), failure_dissipation (the "
+        "released_energy (released from the remaining workpiece by the removals), closure_energy (released "
+        "by crack closure changes at fixed displacement under the unilateral law, negative where closing "
+        "cracks regain stiffness; 0 under the symmetric law), failure_dissipation (the "
         "remainder: released by failure), and new_surface_mm (the machined "
         "surface the chips leave, mm per mm of width: their areas / depth); per_chip: each chip's "
         "failure_dissipation (from the previous chip's completion to its own), new_surface_mm and their ratio "
@@ -259,8 +261,8 @@ ENERGY_FIELDS: tuple[ResultField, ...] = (
     ResultField(
         "failure_dissipation",
         ENERGY_UNITS,
-        "energy dissipated by failure over the whole cut: the tool's work less the stored, friction, chip and "
-        "removal terms",
+        "energy dissipated by failure over the whole cut: the tool's work less the stored, friction, chip, "
+        "removal and closure terms",
         "energy_balance.failure_dissipation",
         csv=True,
         number=True,

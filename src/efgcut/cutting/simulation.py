@@ -28,7 +28,14 @@ from ..errors import ConvergenceError, SolverError
 from ..solver.threads import with_serial_openblas
 from .chips import ChipRecord, SmallStrainCheck, chip_points, cut_chip
 from .config import CuttingCase
-from .energy import ENERGY_COLUMNS, EnergyLedger, chip_energy, contact_energy, degradation_release
+from .energy import (
+    ENERGY_COLUMNS,
+    EnergyLedger,
+    chip_energy,
+    closure_release,
+    contact_energy,
+    degradation_release,
+)
 from .equilibrium import (
     PART_COLUMNS,
     Counters,
@@ -336,13 +343,16 @@ class Stepper:
     def _account(self, inc: Increment) -> None:
         """The energy balance's share of a converged increment (efgcut.cutting.energy)."""
         state = inc.state
-        self.energy.advanced(state.advance, inc.loaded_forces[0], state.forces[0], inc.friction_dissipation)
+        self.energy.advanced(
+            state.advance, inc.loaded_forces[0], state.forces[0], inc.friction_dissipation, inc.closure_release
+        )
 
     def _row(self, inc: Increment, chips: int) -> dict:
-        state, release = self.state, 0.0
+        state, release, closure = self.state, 0.0, 0.0
         if self.stiffness_damage is not state.damage:  # a chip completed: K lacks its last damage
             release = degradation_release(self.model, state.u, self.stiffness_damage, state.damage)
-        energy = self.energy.row(self.model, self.K, state.u, self.response, release)
+            closure = closure_release(self.model, state.u, self.stiffness_damage, state.damage)
+        energy = self.energy.row(self.model, self.K, state.u, self.response, release, closure)
         row = history_row(self.state, self.model.failure, inc.iterations, inc.rel_residual, inc.loops, chips, energy)
         self.history.append(row)
         self.emit(", ".join(f"{v:.6g}" if isinstance(v, float) else str(v) for v in row.values()))
@@ -387,6 +397,7 @@ class Stepper:
                 # cutting on, a chip counts when it cuts material off: until then the path's
                 # failure is kept (and the stiffness brought up to it) and the cut goes on
                 self.emit(f"# chip path complete at advance {self.state.advance:.6f} mm but no material cut off yet")
+                self._commit_pending_closure()
                 inc = inc.caught_up(self.model)
                 self._commit(inc)
         self.chips.observe(self.state)
@@ -418,10 +429,17 @@ class Stepper:
         # after a chip, what has converged is a result: the cut ends here and says why
         return self._end(StopReason.NO_CONVERGENCE, message)
 
+    def _commit_pending_closure(self) -> None:
+        """The closure share of the check that completed a chip path (the stiffness does not hold
+        it yet: `_row`), booked once that damage becomes the stiffness's."""
+        if self.stiffness_damage is not self.state.damage:
+            self.energy.closure += closure_release(self.model, self.state.u, self.stiffness_damage, self.state.damage)
+
     def _remove(self, gone: np.ndarray) -> bool:
         """Remove the chip `gone` that the committed state completed and re-equilibrate the rest
         at the same advance; the cut ends if it does not come to equilibrium."""
         state = self.state
+        self._commit_pending_closure()
         self.force_scale = self.chips.force_scale(state, self.force_scale)
         cut = cut_chip(self.model, state, self.K, gone, self.tangent, self.patterns, self.counters, self.force_scale)
         removal = cut.removal
