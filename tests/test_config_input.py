@@ -332,3 +332,14 @@ def test_any_sweep_file_gives_a_sweep_or_an_efgcut_error(fixed, swept):
             return
     assert all(isinstance(v, list) and v for v in sweep.axes.values())
     assert all(not isinstance(x, bool) for v in sweep.axes.values() for x in v)
+
+
+def test_a_bad_item_of_a_table_setting_is_blamed_on_that_setting_with_an_example():
+    from efgcut.errors import EfgcutError
+
+    with pytest.raises(EfgcutError) as caught:
+        parse_setting("degradation_transverse", "[1.0,0.01,0.01]")
+    message = str(caught.value)
+    assert "'degradation_transverse'" in message and "'E1'" not in message
+    assert "--set degradation_transverse=1,0.01,0.2" in message
+    assert parse_setting("degradation_transverse", "1.0,0.01,0.01") == ("degradation_transverse", (1.0, 0.01, 0.01))

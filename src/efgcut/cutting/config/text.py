@@ -57,7 +57,7 @@ def number_kind(key: str) -> str | None:
 
 
 def _typed(key: str, t: str, text: str, what: str):
-    kind = number_kind(key)
+    kind = "number" if is_table_setting(key) else number_kind(key)
     whole = kind == "whole"
     try:
         if whole:
@@ -66,9 +66,10 @@ def _typed(key: str, t: str, text: str, what: str):
             return float(t)
         return t
     except ValueError:
+        example = f", e.g. --set {key}={_example(key)}" if is_table_setting(key) else ""
         raise EfgcutError(
             f"{what} for {key!r}: {t!r} is not a valid value (in {text!r}). "
-            f"Fix: give {'whole numbers' if whole else 'numbers'}"
+            f"Fix: give {'whole numbers' if whole else 'numbers'}{example}"
         ) from None
 
 
@@ -95,7 +96,7 @@ def parse_setting(key: str, text: str) -> tuple[str, object]:
     key = canonical_key(key)
     items = _items(key, text, "--set value")
     if is_table_setting(key):
-        return key, tuple(float(_typed("E1", t, text, "--set value")) for t in items)
+        return key, tuple(float(_typed(key, t, text, "--set value")) for t in items)
     if len(items) != 1:
         raise EfgcutError(f"--set {key}={text}: a run takes one value. Fix: use `efgcut sweep` to run several")
     return key, _typed(key, items[0], text, "--set value")
