@@ -365,7 +365,9 @@ RESULT_FIELDS: tuple[ResultField, ...] = (
         "(mm^2 per mm of width), integration points removed, forces at completion and peak "
         "forces while it formed (N/mm), and whether small strain still held in its material when "
         "it completed: the 95th percentile and the largest rotation (rad) and the 95th percentile "
-        "of the Green-Lagrange strain's quadratic part over the linear strain, over its points",
+        "of the Green-Lagrange strain's quadratic part over the linear strain, over its points; "
+        "with detached_chip = wedged, wedge_angle_deg (deg, between the rake face and its crack face; "
+        "None if not measured) and wedged (whether it locked and stayed on the rake face until the next)",
         lambda r: [chip.as_dict() for chip in r.chips],
     ),
     ResultField(
