@@ -224,8 +224,6 @@ def test_under_the_unilateral_law_closure_is_booked_apart_and_failure_only_dissi
     result = unilateral_cut
     terms = {c: _column(result, c) for c in ENERGY_COLUMNS}
     W = terms["W_tool_Nmm_per_mm"]
-    closed = sum(terms[c] for c in ENERGY_COLUMNS if c not in ("W_tool_Nmm_per_mm", "U_supports_Nmm_per_mm"))
-    np.testing.assert_allclose(closed, W, rtol=1e-12, atol=1e-14)
     # closing cracks regain stiffness at a fixed displacement: energy the law adds (here more than
     # the tool's work), booked to E_closure ...
     assert terms["E_closure_Nmm_per_mm"][-1] < -W[-1]

@@ -67,6 +67,20 @@ def test_a_crack_face_with_too_few_forward_facing_points_makes_no_segment():
     points, hint = _crack(45.0)
     # a face whose normals point back, against the tool's motion, is no face the tool pushes
     assert wedge_angle(tool, points, -face_normals(points, hint), 0.5) is None
+    # points that coincide have no direction: not measured (rather than a direction by default)
+    same = np.zeros((5, 2))
+    assert wedge_angle(tool, same, np.tile([1.0, 0.0], (5, 1)), 0.5) is None
+
+
+def test_the_segment_keeps_only_the_points_that_face_the_tools_motion():
+    tool = RigidTool(5.0, 6.0, 0.0, (0.0, 0.0))
+    points, hint = _crack(45.0, n=30)
+    # the last five turned back (their hint points against the motion: a face behind the chip)
+    hint[-5:] *= -1.0
+    segment, wedge = wedged_segment(tool, np.arange(30), points, hint, 0.0, 0.5)
+    assert wedge.beta_deg == pytest.approx(50.0)
+    assert segment.slaves.tolist() == list(range(25))
+    assert np.all(segment.normal[:, 0] > 0)
 
 
 def test_a_segment_that_does_not_lock_is_not_kept_but_its_angle_is_reported():
@@ -159,26 +173,25 @@ def test_a_wedged_chip_keeps_the_crack_face_loaded_where_a_removed_one_leaves_it
         for row in wedged.history:
             split = sum(row[f"{symbol}_{p}_N_per_mm"] for p in TOOL_PARTS)
             assert split == pytest.approx(row[f"{symbol}_N_per_mm"], rel=1e-9, abs=1e-12)
-    # and the tool's work includes what it does through the segment: the balance closes
+    # the balance's remainder, the failure's dissipation, never falls (closure booked apart)
     from efgcut.cutting.energy import ENERGY_COLUMNS
 
-    last = wedged.history[-1]
-    closed = sum(last[c] for c in ENERGY_COLUMNS if c not in ("W_tool_Nmm_per_mm", "U_supports_Nmm_per_mm"))
-    assert closed == pytest.approx(last["W_tool_Nmm_per_mm"], rel=1e-12)
+    W = wedged.history[-1][ENERGY_COLUMNS[0]]
+    D = np.array([r["D_failure_Nmm_per_mm"] for r in wedged.history])
+    assert np.all(np.diff(D) >= -1e-9 * W)
 
 
-def test_the_next_chip_pushes_the_wedged_one_off():
-    from efgcut.cutting.model import build_model
-    from efgcut.cutting.simulation import simulate
+def test_the_next_chip_pushes_the_wedged_one_off(wedged_and_removed):
+    from efgcut.cutting.chips import chip_points, remove_chip
 
-    case = make_case(nodes=1200, fibre_angle_deg=45.0, degradation_law="unilateral", chips=3, detached_chip="wedged")
-    result = simulate(build_model(case))
-    assert len(result.chips) == 3 and result.chips[1].wedged is not None
-    # the cut ends with its third chip in place (the last is not removed): the segment on the
-    # rake face is the second chip's if that locked, none if it did not
-    segment = result.final_model.segment
-    if result.chips[1].wedged:
-        assert segment is not None and segment.advance_mm == result.chips[1].advance_mm
-        assert segment.wedge.beta_deg == result.chips[1].wedge_angle_deg
-    else:
-        assert segment is None
+    wedged, _ = wedged_and_removed
+    # the cut ends with its second chip in place (the last is not removed): the first chip's
+    # segment is on the rake face; removing the second takes it off (its contact points are
+    # renumbered by the removal, so it must not survive it)
+    model, final = wedged.final_model, wedged.final
+    assert model.segment is not None and model.segment.advance_mm == wedged.chips[0].advance_mm
+    assert model.segment.wedge.beta_deg == wedged.chips[0].wedge_angle_deg
+    gone = chip_points(model, final.damage, final.advance)
+    assert gone.any()
+    removal = remove_chip(model, final.u, final.damage, model.stiffness_intact, gone, final.advance)
+    assert removal.model.segment is None

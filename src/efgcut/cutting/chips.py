@@ -540,8 +540,12 @@ def cut_chip(
 def _segment_of(model: CuttingModel, positions: np.ndarray, first_new: int, advance: float):
     """The chip just removed as a segment wedged on the rake face (`efgcut.cutting.segment`), and
     its wedge angle: its crack face is the contact points the removal added (from index
-    first_new on) above the separation, at their positions (n_slaves, 2) now."""
+    first_new on) that belong to material above the separation, at their positions
+    (n_slaves, 2) now. Those whose material lies below it are the chip's underside (and the
+    machined surface), over which a translating segment slides: they stay with the tool alone."""
     new = np.arange(first_new, model.n_slaves)
-    new = new[~model.slave_below[new]]
-    hint = model.region.points[model.slave_owner[new]] - model.slave_points[new]
+    owners = model.region.points[model.slave_owner[new]]
+    above = owners[:, 1] >= model.zone.y_cut
+    new, owners = new[above], owners[above]
+    hint = owners - model.slave_points[new]
     return wedged_segment(model.tool, new, positions[new], hint, advance, model.case.friction)

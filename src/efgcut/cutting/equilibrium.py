@@ -89,7 +89,8 @@ class Counters:
 @dataclass(frozen=True)
 class PartForces:
     """A converged state's contact forces split by the part of the tool (`ToolPart`; rows in the
-    order of TOOL_PARTS: rake face, edge, clearance face) that each contact point touches."""
+    order of TOOL_PARTS: rake face, edge, clearance face, a chip wedged on the rake face) that
+    each contact point touches."""
 
     cutting: tuple[float, float, float] = (0.0, 0.0, 0.0)  # Fc per part, N/mm
     thrust: tuple[float, float, float] = (0.0, 0.0, 0.0)  # Ft per part, N/mm

@@ -26,6 +26,8 @@ from scipy.spatial import cKDTree
 
 from .tool import RigidTool, ToolPart, ToolQuery
 
+#: a crack face whose points spread over less than this (mm, rms) has no direction to measure
+MIN_FACE_LENGTH_MM = 1e-6
 #: neighbours (the point itself included) whose positions give a crack-face point its normal: six
 #: on each side, about three finest cells (the face's contact points are thinned to one per half
 #: cell). With three on each side the normals of a jagged face differed so much from point to
@@ -89,8 +91,9 @@ class WedgedSegment:
 
 def face_normals(points: np.ndarray, inward_hint: np.ndarray) -> np.ndarray:
     """(n, 2) unit normals of a curve sampled at (n, 2) points (at least 2): the direction of
-    least spread of each point's nearest NORMAL_NEIGHBOURS, turned to agree with inward_hint
-    (n, 2), a rough direction to the side the normal should point to."""
+    least spread of each point's nearest NORMAL_NEIGHBOURS (all n if fewer: one straight fit),
+    turned to agree with inward_hint (n, 2), a rough direction to the side the normal should
+    point to."""
     k = min(NORMAL_NEIGHBOURS, len(points))
     _, idx = cKDTree(points).query(points, k=k)
     near = points[idx] - points[idx].mean(axis=1, keepdims=True)
@@ -110,7 +113,9 @@ def wedge_angle(tool: RigidTool, points: np.ndarray, normal: np.ndarray, mu: flo
     if forward.sum() < 3:
         return None
     p = points[forward] - points[forward].mean(axis=0)
-    _, vectors = np.linalg.eigh(p.T @ p)
+    spread, vectors = np.linalg.eigh(p.T @ p)
+    if spread[-1] <= (MIN_FACE_LENGTH_MM**2) * forward.sum():
+        return None  # the points coincide: no direction to measure
     direction = vectors[:, -1] if vectors[1, -1] >= 0 else -vectors[:, -1]
     beta = np.degrees(np.arccos(np.clip(direction @ tool.rake_dir, -1.0, 1.0)))
     return WedgeAngle(float(beta), mu)
@@ -129,12 +134,16 @@ def wedged_segment(
     slaves (n,): the indices of the contact points the removal put on the chip's crack face
     (above the separation); positions (n, 2): where they are at the removal; inward_hint (n, 2):
     a rough direction from each into the workpiece (to the remaining integration point it
-    belongs to)."""
+    belongs to). The segment keeps the points whose normal faces the tool's motion."""
     if len(slaves) < 3:
         return None, None
     normal = face_normals(positions, inward_hint)
     wedge = wedge_angle(tool, positions, normal, mu)
     if wedge is None or not wedge.locks:
         return None, wedge
-    segment = WedgedSegment(np.asarray(slaves), np.asarray(positions, float), normal, float(advance), wedge)
+    # only the points that face the tool's motion are pushed: a face turned back would pull
+    forward = normal[:, 0] > 0
+    segment = WedgedSegment(
+        np.asarray(slaves)[forward], np.asarray(positions, float)[forward], normal[forward], float(advance), wedge
+    )
     return segment, wedge

@@ -450,7 +450,7 @@ class Stepper:
             self.energy.removed(chip, stored - chip - cut.increment.loaded_energy)
         check = SmallStrainCheck.of(self.model.region, state.u, gone)
         wedge = None
-        if self.case.detached_chip == "wedged":
+        if self.case.detached_chip == "wedged" and cut.error is None:
             wedge = (cut.wedge.beta_deg if cut.wedge is not None else None, removal.model.segment is not None)
         n = self.chips.record(state, removal.area_mm2, removal.points, check, wedge).index
         loose = f" ({removal.loose_points} of a piece it left held by nothing)" if removal.loose_points else ""
