@@ -434,3 +434,28 @@ def test_every_chip_reports_its_small_strain_check(two_chips):
     for chip in two_chips.chips:
         d = chip.as_dict()
         assert 0 <= d["rotation_p95_rad"] <= d["rotation_max_rad"] and d["finite_strain_ratio_p95"] >= 0
+
+
+def test_after_a_removal_the_stiffness_holds_the_damage_the_cut_goes_on_from(monkeypatch):
+    """Where the failure that completed a chip already completes the next path, the removal's
+    re-equilibration ends on a check that is not re-equilibrated; the next increment starts from
+    that damage, so the stiffness must hold it (it lacked it, and the next increment's force was
+    that of a stiffer workpiece)."""
+    from efgcut.cutting.simulation import Stepper
+
+    seen = []
+    original = Stepper._remove
+
+    def checked(self, gone):
+        going_on = original(self, gone)
+        if going_on:
+            seen.append(self.stiffness_damage is self.state.damage)
+        return going_on
+
+    monkeypatch.setattr(Stepper, "_remove", checked)
+    logged = []
+    # the paper's scheme on a coarse cloud: its first removal leaves a further chip path complete
+    case = make_case(nodes=1200, failure_model="seed", chips=2, detached_chip="wedged")
+    simulate(build_model(case), log=logged.append)
+    assert any("further chip path is complete right after chip 1" in line for line in logged)
+    assert seen and all(seen)

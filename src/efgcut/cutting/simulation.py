@@ -481,8 +481,11 @@ class Stepper:
         self._account(cut.increment)
         if cut.increment.chip:
             # the failure that completed the chip already completes the next: the removal takes
-            # it at the next increment
+            # it at the next increment, which starts from this state, so the stiffness is brought
+            # up to the damage that completed it (the completing check is not re-equilibrated)
             self.emit(f"# a further chip path is complete right after chip {n}")
+            self._commit_pending_closure()
+            self._commit(cut.increment.caught_up(self.model))
         row = self._row(cut.increment, n)
         self.snapshots.append(self.state)
         if self.progress:  # the workpiece without the chip is a converged state too
