@@ -216,3 +216,10 @@ def test_the_tool_bottoms_out_on_the_cutting_plane_with_its_rake_face_on_the_ste
     assert 0.0 <= tool.lift <= 0.25 * radius
     if radius == 0.0:
         assert tool.tip == corner
+
+
+def test_a_state_touching_nothing_has_a_zero_row_for_every_part():
+    from efgcut.cutting.equilibrium import PART_COLUMNS, PartForces
+
+    row = PartForces().row()
+    assert list(row) == list(PART_COLUMNS) and all(v == 0 for v in row.values())

@@ -92,9 +92,10 @@ class PartForces:
     order of TOOL_PARTS: rake face, edge, clearance face, a chip wedged on the rake face) that
     each contact point touches."""
 
-    cutting: tuple[float, float, float] = (0.0, 0.0, 0.0)  # Fc per part, N/mm
-    thrust: tuple[float, float, float] = (0.0, 0.0, 0.0)  # Ft per part, N/mm
-    active: tuple[int, int, int] = (0, 0, 0)  # active contact points per part
+    # one entry per part of TOOL_PARTS (none touching by default)
+    cutting: tuple[float, ...] = (0.0,) * len(TOOL_PARTS)  # Fc per part, N/mm
+    thrust: tuple[float, ...] = (0.0,) * len(TOOL_PARTS)  # Ft per part, N/mm
+    active: tuple[int, ...] = (0,) * len(TOOL_PARTS)  # active contact points per part
 
     @classmethod
     def of(cls, response: ContactResponse, part: np.ndarray) -> PartForces:

@@ -57,7 +57,7 @@ def number_kind(key: str) -> str | None:
 
 
 def _typed(key: str, t: str, text: str, what: str):
-    kind = "number" if is_table_setting(key) else number_kind(key)
+    kind = number_kind(key)
     whole = kind == "whole"
     try:
         if whole:
