@@ -67,6 +67,7 @@ from .equilibrium import (
     State,
     Tangent,
     initial_tangent,
+    prestress_force,
     solve_increment,
 )
 from .failure import ChipMasks, DamageState
@@ -517,7 +518,7 @@ def cut_chip(
         # a stiffness the removal left singular (a piece held by nothing) fails its factorisation:
         # like a solve that does not converge, it ends the cut with what has converged
         strategy = initial_tangent(tangent, new, removal.stiffness, counters, patterns)[0]
-        eq = Equilibrium(new, removal.stiffness, strategy, counters, force_scale)
+        eq = Equilibrium(new, removal.stiffness, strategy, counters, force_scale, prestress_force(new, removal.damage))
         inc = solve_increment(new, base, eq, removal.stiffness, state.advance, counters)
     except (NewtonFailure, SolverError) as why:
         return ChipCut(removal, None, why)

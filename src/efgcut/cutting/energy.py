@@ -10,8 +10,9 @@ Every term is cumulative from the start of the cut, in N mm per mm of cutting wi
   failure checks.
 - U, the elastic energy stored in the workpiece, 1/2 u^T K u with the stiffness of the current
   damage state (where a chip completes, the damage that completed it, which the stiffness the
-  increment converged with does not hold yet); it includes the supports' penalty terms (part of
-  K; their share, small, is U_supports).
+  increment converged with does not hold yet), plus under the continuous closure law the
+  offsets' share sum_q w_q (sigma_0,q . eps_q + psi_0,q) (`offset_energy`); it includes the
+  supports' penalty terms (part of K; their share, small, is U_supports).
 - U_contact, the energy stored in the penalty contact springs: 1/2 f_N^2 / alpha_n (= 1/2 alpha_n
   g^2) plus 1/2 f_T^2 / alpha_t (the elastic part of the tangential spring) over the active points.
 - D_friction, the friction dissipation: at a slipping point, |f_T| (the mean of its values at the
@@ -26,7 +27,8 @@ Every term is cumulative from the start of the cut, in N mm per mm of cutting wi
 - E_closure, under the unilateral law: what closure changes of cracks that did not fail further
   release at fixed displacement (`closure_release`), negative where closing cracks regain
   stiffness: energy the switch of the law adds, which no force supplies (zero under the
-  symmetric law).
+  symmetric law; under the continuous closure law a closing releases nothing and an opening
+  releases a non-negative amount, so E_closure >= 0).
 - D_failure, the remainder W - U - U_contact - D_friction - E_chips - E_released - E_closure: what
   instant (or progressive) degradation releases at fixed advance, and the round-off of the
   trapezoid rule where the contact set or a point's stick/slip changes within an increment.
@@ -105,9 +107,31 @@ def friction_dissipation(
     return float(np.sum(0.5 * (np.abs(ft_old[slipping]) + np.abs(ft)) * np.abs(plastic)))
 
 
+def _offsets(damage):
+    """The closure state of `damage` if it carries offsets (continuous closure law), else None."""
+    closure = getattr(damage, "closure", None)
+    return None if closure is None or closure.stress is None else closure
+
+
+def offset_energy(model, u: np.ndarray, damage, points: np.ndarray | None = None) -> float:
+    """The continuous closure law's share of the elastic energy at u, over the (selected) points:
+    sum_q w_q (sigma_0,q . (B~_q u) + psi_0,q) (efgcut.cutting.failure.closure); 0 without
+    offsets."""
+    closure = _offsets(damage)
+    if closure is None:
+        return 0.0
+    region = model.region
+    eps_test = (region.test_strain_operator @ u).reshape(-1, 3)
+    w = region.weights
+    if points is not None:
+        eps_test, w = eps_test[points], w[points]
+    return float(w @ closure.offset_energy(eps_test, points))
+
+
 def chip_energy(model, u: np.ndarray, damage, chip: np.ndarray) -> float:
     """Elastic energy of the integration points `chip` ((n_ip,) bool) at u with the stiffness of
-    `damage`: 1/2 sum_q w_q (B~_q u)^T D_q (B_q u), the chip's share of 1/2 u^T K u."""
+    `damage`: 1/2 sum_q w_q (B~_q u)^T D_q (B_q u), the chip's share of 1/2 u^T K u, plus the
+    points' share of `offset_energy`."""
     points = np.flatnonzero(chip)
     if points.size == 0:
         return 0.0
@@ -115,7 +139,8 @@ def chip_energy(model, u: np.ndarray, damage, chip: np.ndarray) -> float:
     eps = (region.strain_operator @ u).reshape(-1, 3)[points]
     eps_test = eps if region.symmetric else (region.test_strain_operator @ u).reshape(-1, 3)[points]
     D = model.failure.point_stiffness(damage, points)
-    return 0.5 * float(np.einsum("q,qi,qij,qj->", region.weights[points], eps_test, D, eps))
+    quadratic = 0.5 * float(np.einsum("q,qi,qij,qj->", region.weights[points], eps_test, D, eps))
+    return quadratic + offset_energy(model, u, damage, points)
 
 
 def degradation_release(model, u: np.ndarray, old, new) -> float:
@@ -142,7 +167,7 @@ def closure_release(model, u: np.ndarray, old, new) -> float:
     only = (new.closure.bits != old.closure.bits) & ~failed
     if not only.any():
         return 0.0
-    before = replace(new, closure=replace(new.closure, bits=np.where(only, old.closure.bits, new.closure.bits)))
+    before = replace(new, closure=new.closure.with_offsets_of(old.closure, only))
     return degradation_release(model, u, before, new)
 
 
@@ -183,11 +208,13 @@ class EnergyLedger:
         response: ContactResponse,
         release: float = 0.0,
         closure: float = 0.0,
+        damage=None,
     ) -> dict:
         """The history columns at a state (u with stiffness K, contact `response`) of `model`;
         release: what the state's damage releases beyond K's (`degradation_release`), closure
-        the share of it its closure changes release (`closure_release`)."""
-        U = elastic_energy(K, u) - release
+        the share of it its closure changes release (`closure_release`); damage: the one K is
+        that of (its closure offsets count in U)."""
+        U = elastic_energy(K, u) + offset_energy(model, u, damage) - release
         supports = 0.0 if model.supports_stiffness is None else elastic_energy(model.supports_stiffness, u)
         C = contact_energy(model.contact_law, response)
         E_closure = self.closure + closure

@@ -2,9 +2,10 @@
 and an increment (`solve_increment`): equilibrium, then failure checks and re-equilibration until
 the failure model reports no change or a complete chip.
 
-The residual is r(u) = K u - f_c(u): the (damaged) elastic stiffness against the penalty contact
-forces of the rigid tool. Its tangent K + N^T G(u) N changes only through contact. How the
-tangent is solved is a strategy:
+The residual is r(u) = K u + f_0 - f_c(u): the (damaged) elastic stiffness against the penalty
+contact forces of the rigid tool, f_0 the internal force of the stress offsets that the continuous
+closure law carries (`prestress_force`; none otherwise). Its tangent K + N^T G(u) N changes only
+through contact. How the tangent is solved is a strategy:
 
 - `LowRankTangent` (the default) factorises K plus the symmetric part of the contact tangent once
   and brings in the rest of the contact tangent, and the stiffness change of later failure
@@ -27,10 +28,11 @@ from typing import Protocol
 import numpy as np
 import scipy.sparse as sp
 
+from ..assembly import internal_force
 from ..contact import OPEN, SLIP, STICK, ContactResponse, contact_response, tangent_blocks
 from ..solver import PatternSolver, factorize
 from ..solver.lowrank import LowRankSolver
-from .energy import closure_release, contact_energy, elastic_energy, friction_dissipation
+from .energy import closure_release, contact_energy, elastic_energy, friction_dissipation, offset_energy
 from .failure import DamageState, StiffnessChange, stiffness_change
 from .model import CuttingModel
 from .tool import TOOL_PARTS
@@ -301,21 +303,32 @@ class Equilibrium:
         tangent: TangentStrategy,
         counters: Counters,
         force_scale: float = 0.0,
+        prestress: np.ndarray | None = None,
     ):
         """force_scale (N/mm): the smallest force the residual is measured against. 0 before the
         first chip, where the contact force is that scale; after a chip's removal the workpiece
-        can be free of the tool, and then only the forces it carried give the residual a scale."""
+        can be free of the tool, and then only the forces it carried give the residual a scale.
+        prestress (n_dof,): the internal force of the continuous closure law's stress offsets
+        (`prestress_force`), None without them: the internal force is K u + prestress."""
         self.model, self.K, self.tangent, self.counters = model, stiffness, tangent, counters
-        self.force_scale = force_scale
+        self.force_scale, self.prestress = force_scale, prestress
 
     def on(self, model: CuttingModel) -> Equilibrium:
         """This equilibrium for a model that differs only in what the contact points meet (the
         same stiffness, tangent and contact rows: a chip wedged on the rake face added)."""
-        return Equilibrium(model, self.K, self.tangent, self.counters, self.force_scale)
+        return Equilibrium(model, self.K, self.tangent, self.counters, self.force_scale, self.prestress)
 
-    def damaged(self, stiffness: sp.csr_matrix, change: StiffnessChange, base_tangent: np.ndarray) -> Equilibrium:
-        tangent = self.tangent.damaged(stiffness, change, base_tangent)
-        return Equilibrium(self.model, stiffness, tangent, self.counters, self.force_scale)
+    def damaged(
+        self,
+        stiffness: sp.csr_matrix,
+        change: StiffnessChange | None,
+        base_tangent: np.ndarray,
+        prestress: np.ndarray | None = None,
+    ) -> Equilibrium:
+        """This equilibrium with the stiffness changed by `change` (None: the same stiffness) and
+        the given prestress."""
+        tangent = self.tangent if change is None else self.tangent.damaged(stiffness, change, base_tangent)
+        return Equilibrium(self.model, stiffness, tangent, self.counters, self.force_scale, prestress)
 
     def residual(self, u: np.ndarray, base, advance: float) -> Residual:
         """r(u) at tool advance `advance`, friction measured from the converged state `base`."""
@@ -327,6 +340,8 @@ class Equilibrium:
         resp = contact_response(q.gap, q.normal, q.dnormal, slip, base.tangential, m.contact_law)
         f_ext = m.slave_rows.T @ resp.force.ravel()
         r = self.K @ u - f_ext
+        if self.prestress is not None:
+            r = r + self.prestress
         self.counters.times["contact"] += time.perf_counter() - t
         return Residual(x, resp, r, f_ext, q.part)
 
@@ -343,7 +358,12 @@ class Equilibrium:
                 raise
             softer = replace(law, alpha_t=law.alpha_t / STICK_CONTINUATION)
             eased = Equilibrium(
-                replace(self.model, contact_law=softer), self.K, self.tangent, self.counters, self.force_scale
+                replace(self.model, contact_law=softer),
+                self.K,
+                self.tangent,
+                self.counters,
+                self.force_scale,
+                self.prestress,
             )
             try:
                 start = eased._newton(base, u0, advance)
@@ -450,14 +470,25 @@ def _degraded(
     change = stiffness_change(
         model.region, model.pattern, points, failure.point_stiffness(old, points), failure.point_stiffness(new, points)
     )
+    prestress = prestress_force(model, new)
     if counters is not None:
         counters.times["assembly"] += time.perf_counter() - t
     # a mode can change without changing the stiffness (separation at a point that has already
-    # lost its fibres): then there is nothing to update
+    # lost its fibres): then there is nothing to update but the offsets, if any
     if not change.g.size:
-        return eq, K
+        if prestress is None and eq.prestress is None:
+            return eq, K
+        return eq.damaged(K, None, response.base_tangent(model.contact_law), prestress), K
     K = model.pattern.matrix(K.data + change.data)
-    return eq.damaged(K, change, response.base_tangent(model.contact_law)), K
+    return eq.damaged(K, change, response.base_tangent(model.contact_law), prestress), K
+
+
+def prestress_force(model: CuttingModel, damage: DamageState) -> np.ndarray | None:
+    """(n_dof,) the internal force of the stress offsets of the continuous closure law,
+    sum_q w_q B~_q^T sigma_0,q (removed points weigh nothing); None without offsets."""
+    closure = getattr(damage, "closure", None)
+    stress = None if closure is None else closure.offset_stress()
+    return None if stress is None else internal_force(model.region, stress)
 
 
 def _forces(resp: ContactResponse) -> tuple[float, float]:
@@ -475,7 +506,9 @@ def solve_increment(
     sol = eq.solve(base, base.u, target)
     law = model.contact_law
     loaded = _forces(sol.response)
-    loaded_energy = elastic_energy(K, sol.u) + contact_energy(law, sol.response)
+    loaded_energy = (
+        elastic_energy(K, sol.u) + offset_energy(model, sol.u, base.damage) + contact_energy(law, sol.response)
+    )
     iterations = sol.iterations
     damage = base.damage
     loops = 0

@@ -352,7 +352,7 @@ class Stepper:
         if self.stiffness_damage is not state.damage:  # a chip completed: K lacks its last damage
             release = degradation_release(self.model, state.u, self.stiffness_damage, state.damage)
             closure = closure_release(self.model, state.u, self.stiffness_damage, state.damage)
-        energy = self.energy.row(self.model, self.K, state.u, self.response, release, closure)
+        energy = self.energy.row(self.model, self.K, state.u, self.response, release, closure, self.stiffness_damage)
         row = history_row(self.state, self.model.failure, inc.iterations, inc.rel_residual, inc.loops, chips, energy)
         self.history.append(row)
         self.emit(", ".join(f"{v:.6g}" if isinstance(v, float) else str(v) for v in row.values()))

@@ -77,6 +77,11 @@ class VtkWriter:
         D_ip = m.failure.point_stiffness(state.damage)
         at_nodes = self._at_nodes(state.u, D_ip[self._node_ip])
         u_nodes, sig_nodes = at_nodes.displacement, at_nodes.stress
+        # the continuous closure law's stress offsets (a node takes its nearest point's)
+        closure = getattr(state.damage, "closure", None)
+        offsets = None if closure is None else closure.offset_stress()
+        if offsets is not None:
+            sig_nodes = sig_nodes + offsets[self._node_ip]
         # removed chips are gone: their integration points, and the nodes that hold nothing else
         removed = state.damage.removed
         keep_ip = np.ones(region.n_points, bool) if removed is None else ~removed
@@ -93,6 +98,8 @@ class VtkWriter:
             },
         )
         sig_ip = stresses(D_ip, strains(m.region, state.u))
+        if offsets is not None:
+            sig_ip = sig_ip + offsets
         s_mat = m.material.to_material_axes(sig_ip)
         ips = _vertices(
             region.points,

@@ -83,19 +83,26 @@ N_CLOSURE = 8  # combinations of the three bits
 
 
 def closure_flags(
-    eps_material: np.ndarray, eps_yy: np.ndarray, previous: np.ndarray, fresh: np.ndarray, band: np.ndarray
+    eps_material: np.ndarray,
+    eps_yy: np.ndarray,
+    previous: np.ndarray,
+    fresh: np.ndarray,
+    band: np.ndarray,
+    held: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> np.ndarray:
     """(n,) closure bits from the strains: eps_material (n, 3) in material axes (11, 22, 12),
     eps_yy (n,) across the cutting plane. A crack family is closed while the normal strain across
     it (eps_11 for a fibre crack, eps_22 for a matrix crack, eps_yy for the separated cutting
     plane) is compressive. With hysteresis: a closed crack opens only above +band, an open one
     closes only below -band (band (3,) strains for the three families); fresh (n,) points, newly
-    damaged, take the plain sign."""
+    damaged, take the plain sign. held: (material, yy) strains that decide whether a closed crack
+    opens, in place of the strains themselves (the continuous closure law's stress measure)."""
     strain = np.stack([eps_material[:, 0], eps_material[:, 1], eps_yy], axis=1)
+    opens = strain if held is None else np.stack([held[0][:, 0], held[0][:, 1], held[1]], axis=1)
     bits = np.array([FIBRE_CLOSED, MATRIX_CLOSED, PLANE_CLOSED])
     was = (np.asarray(previous)[:, None] & bits) > 0
     band = np.where(np.asarray(fresh)[:, None], 0.0, np.asarray(band, float)[None, :])
-    closed = np.where(was, strain <= band, strain < -band)
+    closed = np.where(was, opens <= band, strain < -band)
     return (closed * bits).sum(axis=1).astype(np.int64)
 
 

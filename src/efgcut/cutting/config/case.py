@@ -316,6 +316,14 @@ class CuttingCase(BaseModel):
         "E2 intact and G12 at degradation_transverse's factor (nonlocal and progressive models; docs/model.md, "
         "sec. 5.3)",
     )
+    closure_law: Literal["secant", "continuous"] = Field(
+        "secant",
+        json_schema_extra=_unit("-"),
+        description="unilateral degradation: secant: a crack's stiffness acts on the whole strain, so a closing "
+        "crack regains it against strains reached while open; continuous: a closure keeps the stress where it "
+        "happens and the regained stiffness acts on the strain from there on, so closing releases no energy "
+        "(experimental; docs/model.md, sec. 5.3)",
+    )
     secondary_onset: Literal["plane", "start"] = Field(
         "plane",
         json_schema_extra=_unit("-"),
@@ -949,6 +957,12 @@ def _check_failure(c: CuttingCase) -> None:
             "detached_chip",
             "'wedged' acts on a chip once it is complete and the tool cuts on; this case stops at the first chip",
             "set chips to 2 or more, or cut_length_mm, or use detached_chip = 'leaves'",
+        )
+    if c.closure_law != "secant" and c.degradation_law != "unilateral":
+        _bad(
+            "closure_law",
+            f"{c.closure_law!r} acts on crack closure, which degradation_law = {c.degradation_law!r} does not have",
+            "set degradation_law = 'unilateral', or leave closure_law = 'secant'",
         )
     if c.failure_model == "seed" and c.degradation_law != "symmetric":
         _bad(

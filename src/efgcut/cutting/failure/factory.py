@@ -42,7 +42,7 @@ def build_failure(
     closure = None
     if case.degradation_law == "unilateral":
         # a closed crack keeps the shear the paper's Table 2 leaves across a matrix crack
-        closure = CrackClosure.build(material, strengths, degradation.transverse[2])
+        closure = CrackClosure.build(material, strengths, degradation.transverse[2], case.closure_law)
     if case.failure_model == "progressive":
         return build_progressive(
             region,

@@ -172,7 +172,7 @@ class InstantFailure:
             modes=np.zeros(self.region.n_points, np.int64),
             plane_failed=np.zeros(len(self.zone.plane_points), bool),
             onset=self.secondary_from_start,
-            closure=None if self.closure is None else ClosureState.initial(self.region.n_points),
+            closure=None if self.closure is None else self.closure.initial(self.region.n_points),
         )
 
     def _table_rows(self, modes: np.ndarray, closure: ClosureState | None) -> np.ndarray:
@@ -213,7 +213,14 @@ class InstantFailure:
         if self.closure is not None:
             eps = strains(self.region, u)
             removed = state.chips.removed
-            closure = self.closure.update(eps, state.closure, state.modes != 0, modes != 0, advance, removed)
+            held = self.closure.held_strains(eps, state.closure, self.point_stiffness(state))
+            closure = self.closure.update(eps, state.closure, state.modes != 0, modes != 0, advance, removed, held)
+            table = self.stiffness_table
+
+            def stiffness_of(bits: np.ndarray, points: np.ndarray) -> np.ndarray:
+                return table[modes[points] * N_CLOSURE + bits]
+
+            closure = self.closure.carried(state.closure, closure, eps, state.modes != 0, stiffness_of)
         return replace(state, modes=modes, plane_failed=plane_failed, onset=onset, closure=closure)
 
     def _secondary(self, sigma_material: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

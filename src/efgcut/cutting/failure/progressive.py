@@ -106,7 +106,7 @@ class ProgressiveFailure:
             modes=np.zeros(self.region.n_points, np.int64),
             index=np.zeros((len(self.points), 5)),
             damage=np.zeros((len(self.points), 5)),
-            closure=None if self.closure is None else ClosureState.initial(self.region.n_points),
+            closure=None if self.closure is None else self.closure.initial(self.region.n_points),
         )
 
     def factors(self, damage: np.ndarray, closure: np.ndarray | None = None) -> np.ndarray:
@@ -160,7 +160,15 @@ class ProgressiveFailure:
         now[self.points] = np.any(damage > 0, axis=1)
         eps_all = np.zeros((n, 3))
         eps_all[self.points] = eps
-        return self.closure.update(eps_all, state.closure, before, now, advance, state.chips.removed)
+        held = self.closure.held_strains(eps_all, state.closure, self.point_stiffness(state))
+        new = self.closure.update(eps_all, state.closure, before, now, advance, state.chips.removed, held)
+        zone_index = np.full(n, -1)
+        zone_index[self.points] = np.arange(len(self.points))
+
+        def stiffness_of(bits: np.ndarray, points: np.ndarray) -> np.ndarray:
+            return self.material.stiffness(self.factors(damage[zone_index[points]], bits))
+
+        return self.closure.carried(state.closure, new, eps_all, before, stiffness_of)
 
     def changed(self, old: ProgressiveState, new: ProgressiveState) -> bool:
         return bool(np.any(new.damage != old.damage)) or bool(closure_changed(old, new).any())
