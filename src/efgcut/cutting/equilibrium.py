@@ -33,7 +33,7 @@ from ..contact import OPEN, SLIP, STICK, ContactResponse, contact_response, tang
 from ..solver import PatternSolver, factorize
 from ..solver.lowrank import LowRankSolver
 from .energy import closure_release, contact_energy, elastic_energy, friction_dissipation, offset_energy
-from .failure import DamageState, StiffnessChange, stiffness_change
+from .failure import DamageState, StiffnessChange, closings_only, stiffness_change
 from .model import CuttingModel
 from .tool import TOOL_PARTS
 
@@ -429,7 +429,7 @@ class Increment:
     stiffness: sp.csr_matrix
     iterations: int
     rel_residual: float
-    loops: int  # failure checks that changed the state and were re-equilibrated
+    loops: int  # failure checks that changed the state (re-equilibrated unless they only closed cracks: closings_only)
     chip: bool  # the failure model reports a complete chip
     stiffness_damage: DamageState  # the damage `stiffness` is that of (before a completing check)
     response: ContactResponse  # the contact state it converged with
@@ -529,8 +529,13 @@ def solve_increment(
         if loops > case.max_failure_loops:
             raise NewtonFailure(f"failure kept spreading after {case.max_failure_loops} re-equilibrations")
         closure += closure_release(model, sol.u, damage, new)
+        quiet = closings_only(failure, damage, new)
         eq, K = _degraded(model, eq, K, damage, new, sol.response, counters)
         damage = new
+        if quiet:
+            # cracks that close under the continuous law keep the stress: sol is still in
+            # equilibrium (with the new tangent), and the next check reads the same field
+            continue
         sol = eq.solve(base, sol.u, target)
         iterations += sol.iterations
     resp = sol.response

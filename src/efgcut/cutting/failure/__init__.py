@@ -21,12 +21,21 @@ from .closure import CLOSURE_BAND, MAX_FLIPS, ClosureState, CrackClosure
 from .factory import build_failure
 from .instant import AveragedStress, InstantFailure, LocalStress, StressSampler, classified_modes, instant_failure
 from .progressive import FULLY_DAMAGED, ProgressiveFailure, build_progressive, mode_strength_modulus
-from .state import MODE_COLUMNS, ChipMasks, DamageState, InstantState, ProgressiveState, failure_counts
+from .state import (
+    MODE_COLUMNS,
+    ChipMasks,
+    DamageState,
+    InstantState,
+    ProgressiveState,
+    closings_only,
+    failure_counts,
+)
 from .stiffness import StiffnessChange, stiffness_change
 from .subsurface import SUBSURFACE_MODES, subsurface_damage
 from .zone import CuttingZone, build_cutting_zone
 
 __all__ = [
+    "closings_only",
     "CLOSURE_BAND",
     "FULLY_DAMAGED",
     "MAX_FLIPS",

@@ -7,7 +7,7 @@ points have left with a removed chip, which broken points a chip left behind).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -107,6 +107,18 @@ def closure_changed(old: DamageState, new: DamageState) -> np.ndarray:
     if old.closure is None:
         return new.closure.bits != 0
     return new.closure.bits != old.closure.bits
+
+
+def closings_only(failure, old: DamageState, new: DamageState) -> bool:
+    """Whether the change from old to new only closes cracks under the continuous closure law
+    (no failure changed, no crack opened): a change that keeps every point's stress at the
+    displacement it was found at, so that the state stays in equilibrium (closure.py)."""
+    c_old, c_new = old.closure, new.closure
+    if c_new is None or c_old is None or c_new.stress is None:
+        return False
+    if failure.changed_points(old, replace(new, closure=c_old)).size:
+        return False
+    return not np.any(c_old.bits & ~c_new.bits)
 
 
 def failure_counts(state: DamageState) -> dict[str, int]:
