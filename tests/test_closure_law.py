@@ -162,13 +162,11 @@ def test_a_partial_opening_recloses_what_stays_closed_at_the_strain_reached(mode
     # the stress is the open law's at eps_b, the stiffness beyond it the matrix-closed one
     sigma = table[modes * N_CLOSURE + MATRIX_CLOSED] @ eps_b + after.stress[p]
     np.testing.assert_allclose(sigma, table[modes * N_CLOSURE] @ eps_b, rtol=1e-12)
+
     # released: what the closed state stored beyond the open law, not negative
-    psi = lambda c, bits: (
-        0.5 * eps_b @ table[modes * N_CLOSURE + bits] @ eps_b
-        + c.offset_energy(  # noqa: E731
-            eps_b[None], np.array([p])
-        )[0]
-    )
+    def psi(c, bits):
+        return 0.5 * eps_b @ table[modes * N_CLOSURE + bits] @ eps_b + c.offset_energy(eps_b[None], np.array([p]))[0]
+
     released = psi(shut, MATRIX_CLOSED | PLANE_CLOSED) - psi(after, MATRIX_CLOSED)
     d = eps_b - eps_a
     D0, D2 = table[modes * N_CLOSURE], table[modes * N_CLOSURE + (MATRIX_CLOSED | PLANE_CLOSED)]
@@ -217,3 +215,17 @@ def test_under_the_continuous_law_closure_creates_no_energy_and_failure_only_dis
         + offset_energy(m, final.u, final.damage),
         rel=1e-9,
     )
+
+
+def test_checks_that_only_close_cracks_are_not_re_solved_and_change_nothing(continuous_cut, monkeypatch):
+    import efgcut.cutting.equilibrium as equilibrium
+
+    monkeypatch.setattr(equilibrium, "closings_only", lambda failure, old, new: False)
+    case = make_case(nodes=1200, fibre_angle_deg=THETA, chips=2, degradation_law="unilateral", closure_law="continuous")
+    solved = sim.simulate(build_model(case))
+    a, b = continuous_cut.history, solved.history
+    assert len(a) == len(b)
+    for key in ("Fc_N_per_mm", "Ft_N_per_mm", "D_failure_Nmm_per_mm"):
+        np.testing.assert_allclose([r[key] for r in a], [r[key] for r in b], rtol=1e-6, atol=1e-6)
+    # the re-solves it skips cost iterations
+    assert sum(r["newton_iterations"] for r in a) < sum(r["newton_iterations"] for r in b)
