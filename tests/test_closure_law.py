@@ -153,12 +153,13 @@ def test_a_partial_opening_recloses_what_stays_closed_at_the_strain_reached(mode
     was = both.modes != 0
     eps = np.zeros((model.region.n_points, 3))
     eps[p] = eps_a
-    shut = f.closure.carried(both.closure, closed, eps, was, stiffness_of)
+    none = np.zeros(model.region.n_points, bool)
+    shut = f.closure.carried(both.closure, closed, eps, was, none, stiffness_of)
     # the plane opens at eps_b, the matrix crack stays closed
     eps_b = np.array([2e-3, 5e-4, 5e-3])
     eps[p] = eps_b
     partial = replace(shut, bits=np.where(at_p, MATRIX_CLOSED, 0))
-    after = f.closure.carried(shut, partial, eps, was, stiffness_of)
+    after = f.closure.carried(shut, partial, eps, was, none, stiffness_of)
     # the stress is the open law's at eps_b, the stiffness beyond it the matrix-closed one
     sigma = table[modes * N_CLOSURE + MATRIX_CLOSED] @ eps_b + after.stress[p]
     np.testing.assert_allclose(sigma, table[modes * N_CLOSURE] @ eps_b, rtol=1e-12)
@@ -199,10 +200,11 @@ def test_under_the_continuous_law_closure_creates_no_energy_and_failure_only_dis
     assert len(r.chips) == 2
     terms = {c: np.array([row[c] for row in r.history]) for c in ENERGY_COLUMNS}
     W = terms["W_tool_Nmm_per_mm"][-1]
-    # closings release nothing, openings a little: what is left of E_closure is the openings'
-    # release less round-off and the few switches that follow a failure at a closed point
-    # (measured: -0.0005 against W = 0.57 N mm/mm; the secant law books -1.73 against W = 0.18)
-    assert abs(terms["E_closure_Nmm_per_mm"][-1]) < 0.01 * W
+    # a closure releases nothing, an opening (or a second closure) a little, never less than
+    # nothing: E_closure never falls (measured: +0.018 against W = 0.56 N mm/mm; the secant law
+    # books -1.73 against W = 0.18, tests/test_energy.py)
+    assert np.all(np.diff(terms["E_closure_Nmm_per_mm"]) >= -1e-12 * W)
+    assert 0.0 < terms["E_closure_Nmm_per_mm"][-1] < 0.1 * W
     assert np.all(np.diff(terms["D_failure_Nmm_per_mm"]) >= -1e-9 * W)
     assert terms["D_failure_Nmm_per_mm"][-1] > 0
     # the offsets are part of the stored energy: the chips' share of it included

@@ -13,21 +13,21 @@ max_failure_loops (measured: docs/model.md sec. 5.3).
 
 Two closure laws (`closure_law`). "secant": the stiffness of the bits acts on the whole strain,
 so a crack that closes takes back its stiffness against strains it reached while open, and the
-switch changes the stress (and the stored energy) at a fixed displacement. "continuous": a switch
-never changes the stress at the strain where it happens. A crack that closes keeps the stress it
-had open and adds its restored stiffness only for the strain from there on: each point carries a
-stress offset sigma_0 (x-y axes, MPa) and an energy offset psi_0 (N mm/mm^3), sigma = D eps +
-sigma_0 and psi = 1/2 eps.D.eps + sigma_0.eps + psi_0, updated at a closure of strain eps* by
-sigma_0 += (D_old - D_new) eps* and psi_0 -= 1/2 eps*.(D_old - D_new).eps*, so that stress and
-energy are continuous there (the friction of closed faces resists the sliding after they touch,
-not the one before). A crack that opens again returns the point to its open secant law (offsets
-0), from which cracks of the point that stay closed close again at the strain reached: what that
-releases at a fixed displacement, 1/2 (eps - eps*).(D_closed - D_open).(eps - eps*) for one
-crack, is not negative. A point whose failure changes keeps its offsets: its stiffness drops
-from D_old to D_new at the strain reached, releasing 1/2 eps.(D_old - D_new).eps as under the
-secant law. A closed crack
-opens when the stress across it turns tensile (by the band's stress), not its strain: under the
-continuous law the two differ by the strain at which it closed.
+switch changes the stress (and the stored energy) at a fixed displacement. "continuous": a crack
+closes at the strain eps* where it is found closed, and the stiffness its closure restores,
+A = D_closed - D_open (the point's failure, its bits against all open), acts on the strain from
+there on: sigma = D_open eps + A (eps - eps*), psi = 1/2 eps.D_open.eps + 1/2 (eps - eps*).A.(eps -
+eps*) (the friction of closed faces resists the sliding after they touch, not the one before).
+Whenever a point's bits change (a crack closes, or opens, or another closes) its closed cracks
+close again at the strain reached (eps* = eps): a closure then changes neither stress nor energy,
+and an opening, or a second closure, releases 1/2 (eps - eps*).A.(eps - eps*) >= 0 (closure only
+raises the stiffness factors). A point that fails further keeps eps* (its A and D_open change at
+the strain reached: a release booked to failure). A point damaged for the first time takes its
+bits with eps* = 0 (its cracks form closed where the strain across them is compressive, as under
+the secant law). Stored per point as offsets: stress sigma_0 = -A eps* (x-y axes, MPa) and energy
+psi_0 = 1/2 eps*.A.eps* (N mm/mm^3), so that sigma = D eps + sigma_0, psi = 1/2 eps.D.eps +
+sigma_0.eps + psi_0 with D the point's stiffness. A closed crack opens when the stress across it
+turns tensile (by the band's stress), not its strain: the two differ by eps*.
 """
 
 from __future__ import annotations
@@ -53,19 +53,20 @@ CLOSURE_LAWS = ("secant", "continuous")
 @dataclass(frozen=True)
 class ClosureState:
     """The closure part of a failure state: bits (n_ip,) of the damaged points, and flips (n_ip,)
-    how often each point's bits changed at the advance `at` (mm); under the continuous law the
-    offsets (module docstring): stress (n_ip, 3) in x-y axes, MPa, and energy (n_ip,), N mm/mm^3
-    (None under the secant law)."""
+    how often each point's bits changed at the advance `at` (mm); under the continuous law
+    (module docstring) strain (n_ip, 3), eps* in x-y axes, and the offsets it gives: stress
+    (n_ip, 3), MPa, and energy (n_ip,), N mm/mm^3 (all None under the secant law)."""
 
     bits: np.ndarray
     flips: np.ndarray
     at: float = -np.inf
+    strain: np.ndarray | None = None
     stress: np.ndarray | None = None
     energy: np.ndarray | None = None
 
     @classmethod
     def initial(cls, n: int, continuous: bool = False) -> ClosureState:
-        offsets = (np.zeros((n, 3)), np.zeros(n)) if continuous else (None, None)
+        offsets = (np.zeros((n, 3)), np.zeros((n, 3)), np.zeros(n)) if continuous else (None, None, None)
         return cls(np.zeros(n, np.int64), np.zeros(n, np.int64), -np.inf, *offsets)
 
     def offset_stress(self) -> np.ndarray | None:
@@ -86,8 +87,10 @@ class ClosureState:
         bits = np.where(where, other.bits, self.bits)
         if self.stress is None or other.stress is None:
             return replace(self, bits=bits)
+        strain = np.where(where[:, None], other.strain, self.strain)
         stress = np.where(where[:, None], other.stress, self.stress)
-        return replace(self, bits=bits, stress=stress, energy=np.where(where, other.energy, self.energy))
+        energy = np.where(where, other.energy, self.energy)
+        return replace(self, bits=bits, strain=strain, stress=stress, energy=energy)
 
 
 @dataclass(frozen=True)
@@ -129,33 +132,26 @@ class CrackClosure:
         new: ClosureState,
         eps_xy: np.ndarray,
         was_damaged: np.ndarray,
+        failed: np.ndarray,
         stiffness_of: Callable[[np.ndarray, np.ndarray], np.ndarray],
     ) -> ClosureState:
-        """new with its offsets under the continuous law (module docstring), new itself under the
-        secant law. eps_xy (n_ip, 3): the strains the switch happens at; was_damaged (n_ip,): the
-        points damaged before this check (a point damaged now for the first time takes its bits
-        with its failure: no switch); stiffness_of(bits, points): the (k, 3, 3) stiffness of the
-        points at their new failure with those closure bits. A change of failure keeps a point's
-        offsets (its stiffness drops at the strain reached: the release of the secant law); a
-        change of bits at the same check then switches at the new failure's stiffness."""
+        """new with its closure strains and offsets under the continuous law (module docstring),
+        new itself under the secant law. eps_xy (n_ip, 3): the strains the check found; was_damaged
+        (n_ip,): the points damaged before it; failed (n_ip,): the points whose failure (modes or
+        damage) it changed; stiffness_of(bits, points): the (k, 3, 3) stiffness of the points at
+        their new failure with those closure bits."""
         if not self.continuous:
             return new
+        strain = np.where(was_damaged[:, None], previous.strain, 0.0)
+        switched = (new.bits != previous.bits) & was_damaged
+        strain[switched] = eps_xy[switched]
         stress, energy = previous.stress.copy(), previous.energy.copy()
-        changed = (new.bits != previous.bits) & was_damaged
-        closing = changed & ((previous.bits & ~new.bits) == 0)
-        # an opening returns the point to its open secant law, from which the cracks that stay
-        # closed close again at the strain reached (resetting to their secant law instead would
-        # restore their stiffness against the whole strain: measured, that adds energy)
-        opening = changed & ~closing
-        stress[opening], energy[opening] = 0.0, 0.0
-        start = np.where(opening, 0, previous.bits)
-        at = np.flatnonzero(closing | (opening & (new.bits != 0)))
+        at = np.flatnonzero(switched | failed)
         if at.size:
-            dD = stiffness_of(start[at], at) - stiffness_of(new.bits[at], at)
-            jump = np.einsum("nij,nj->ni", dD, eps_xy[at])
-            stress[at] += jump
-            energy[at] -= 0.5 * np.einsum("ni,ni->n", eps_xy[at], jump)
-        return replace(new, stress=stress, energy=energy)
+            A = stiffness_of(new.bits[at], at) - stiffness_of(np.zeros(at.size, np.int64), at)
+            stress[at] = -np.einsum("nij,nj->ni", A, strain[at])
+            energy[at] = -0.5 * np.einsum("ni,ni->n", strain[at], stress[at])
+        return replace(new, strain=strain, stress=stress, energy=energy)
 
     def update(
         self,

@@ -220,7 +220,8 @@ class InstantFailure:
             def stiffness_of(bits: np.ndarray, points: np.ndarray) -> np.ndarray:
                 return table[modes[points] * N_CLOSURE + bits]
 
-            closure = self.closure.carried(state.closure, closure, eps, state.modes != 0, stiffness_of)
+            was, failed = state.modes != 0, modes != state.modes
+            closure = self.closure.carried(state.closure, closure, eps, was, failed, stiffness_of)
         return replace(state, modes=modes, plane_failed=plane_failed, onset=onset, closure=closure)
 
     def _secondary(self, sigma_material: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -168,7 +168,9 @@ class ProgressiveFailure:
         def stiffness_of(bits: np.ndarray, points: np.ndarray) -> np.ndarray:
             return self.material.stiffness(self.factors(damage[zone_index[points]], bits))
 
-        return self.closure.carried(state.closure, new, eps_all, before, stiffness_of)
+        grown = np.zeros(n, bool)
+        grown[self.points] = np.any(damage != state.damage, axis=1)
+        return self.closure.carried(state.closure, new, eps_all, before, grown, stiffness_of)
 
     def changed(self, old: ProgressiveState, new: ProgressiveState) -> bool:
         return bool(np.any(new.damage != old.damage)) or bool(closure_changed(old, new).any())

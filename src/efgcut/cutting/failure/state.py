@@ -110,15 +110,16 @@ def closure_changed(old: DamageState, new: DamageState) -> np.ndarray:
 
 
 def closings_only(failure, old: DamageState, new: DamageState) -> bool:
-    """Whether the change from old to new only closes cracks under the continuous closure law
-    (no failure changed, no crack opened): a change that keeps every point's stress at the
-    displacement it was found at, so that the state stays in equilibrium (closure.py)."""
+    """Whether the change from old to new only closes cracks of points whose cracks were all open,
+    under the continuous closure law (no failure changed, nothing else switched): a change that
+    keeps every point's stress at the displacement it was found at, so that the state stays in
+    equilibrium (closure.py; a second closure or an opening changes the stress)."""
     c_old, c_new = old.closure, new.closure
     if c_new is None or c_old is None or c_new.stress is None:
         return False
     if failure.changed_points(old, replace(new, closure=c_old)).size:
         return False
-    return not np.any(c_old.bits & ~c_new.bits)
+    return not np.any(c_old.bits[c_new.bits != c_old.bits])
 
 
 def failure_counts(state: DamageState) -> dict[str, int]:
