@@ -113,10 +113,10 @@ def test_opening_returns_to_the_open_law_and_releases_what_the_closed_crack_stor
     assert closure_release(model, u_open, shut, opened) == pytest.approx(expected, rel=1e-10)
 
 
-def test_a_closed_crack_opens_on_the_stress_across_it_not_its_strain(model):
+def test_a_closed_crack_opens_where_its_faces_met_not_at_zero_strain(model):
     """Closed at eps_22* = -1e-3, the crack carries compression beyond it; back at eps_22 = -5e-4,
-    a strain still compressive (the secant law's test would keep it closed), the stress across
-    it is tensile, and it opens."""
+    a strain still compressive (the secant law's test would keep it closed), it has passed the
+    strain it closed at, the stress across it is tensile, and it opens."""
     f = model.failure
     p = int(np.flatnonzero(model.zone.chip_zone)[0])
     state = f.evaluate(_uniform(model, _xy([0.0, 1e-3, 0.0])), 0.0, _damaged(model, {p: TRANSVERSE}))
@@ -201,7 +201,7 @@ def test_under_the_continuous_law_closure_creates_no_energy_and_failure_only_dis
     terms = {c: np.array([row[c] for row in r.history]) for c in ENERGY_COLUMNS}
     W = terms["W_tool_Nmm_per_mm"][-1]
     # a closure releases nothing, an opening (or a second closure) a little, never less than
-    # nothing: E_closure never falls (measured: +0.018 against W = 0.56 N mm/mm; the secant law
+    # nothing: E_closure never falls (measured: +0.021 against W = 0.39 N mm/mm; the secant law
     # books -1.73 against W = 0.18, tests/test_energy.py)
     assert np.all(np.diff(terms["E_closure_Nmm_per_mm"]) >= -1e-12 * W)
     assert 0.0 < terms["E_closure_Nmm_per_mm"][-1] < 0.1 * W

@@ -26,8 +26,9 @@ the strain reached: a release booked to failure). A point damaged for the first 
 bits with eps* = 0 (its cracks form closed where the strain across them is compressive, as under
 the secant law). Stored per point as offsets: stress sigma_0 = -A eps* (x-y axes, MPa) and energy
 psi_0 = 1/2 eps*.A.eps* (N mm/mm^3), so that sigma = D eps + sigma_0, psi = 1/2 eps.D.eps +
-sigma_0.eps + psi_0 with D the point's stiffness. A closed crack opens when the stress across it
-turns tensile (by the band's stress), not its strain: the two differ by eps*.
+sigma_0.eps + psi_0 with D the point's stiffness. A closed crack opens when the strain across it
+exceeds the strain it closed at by the band (eps - eps*: its faces part where they met; with
+eps* = 0, the secant law's test).
 """
 
 from __future__ import annotations
@@ -116,15 +117,13 @@ class CrackClosure:
     def initial(self, n: int) -> ClosureState:
         return ClosureState.initial(n, self.continuous)
 
-    def held_strains(self, eps_xy: np.ndarray, previous: ClosureState, D_previous: np.ndarray) -> np.ndarray | None:
+    def held_strains(self, eps_xy: np.ndarray, previous: ClosureState) -> np.ndarray | None:
         """(n, 3) x-y strains that decide whether a closed crack opens again: under the continuous
-        law those of the intact material at the point's stress, D_intact^-1 (D_previous eps +
-        sigma_0) (the stress across the crack turning tensile); None under the secant law (the
-        strain itself). D_previous (n, 3, 3): the stiffness the field was solved with."""
-        if not self.continuous or previous.offset_stress() is None:
+        law the strain beyond the one it closed at, eps - eps* (its faces part where they met);
+        None under the secant law (the strain itself, eps* = 0)."""
+        if not self.continuous:
             return None
-        sigma = np.einsum("nij,nj->ni", D_previous, eps_xy) + previous.stress
-        return np.linalg.solve(self.material.stiffness(), sigma.T).T
+        return eps_xy - previous.strain
 
     def carried(
         self,

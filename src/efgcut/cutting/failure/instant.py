@@ -213,7 +213,7 @@ class InstantFailure:
         if self.closure is not None:
             eps = strains(self.region, u)
             removed = state.chips.removed
-            held = self.closure.held_strains(eps, state.closure, self.point_stiffness(state))
+            held = self.closure.held_strains(eps, state.closure)
             closure = self.closure.update(eps, state.closure, state.modes != 0, modes != 0, advance, removed, held)
             table = self.stiffness_table
 

@@ -160,7 +160,7 @@ class ProgressiveFailure:
         now[self.points] = np.any(damage > 0, axis=1)
         eps_all = np.zeros((n, 3))
         eps_all[self.points] = eps
-        held = self.closure.held_strains(eps_all, state.closure, self.point_stiffness(state))
+        held = self.closure.held_strains(eps_all, state.closure)
         new = self.closure.update(eps_all, state.closure, before, now, advance, state.chips.removed, held)
         zone_index = np.full(n, -1)
         zone_index[self.points] = np.arange(len(self.points))
