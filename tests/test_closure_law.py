@@ -231,3 +231,19 @@ def test_checks_that_only_close_cracks_are_not_re_solved_and_change_nothing(cont
         np.testing.assert_allclose([r[key] for r in a], [r[key] for r in b], rtol=1e-6, atol=1e-6)
     # the re-solves it skips cost iterations
     assert sum(r["newton_iterations"] for r in a) < sum(r["newton_iterations"] for r in b)
+
+
+def test_the_progressive_model_takes_the_continuous_law_too():
+    case = make_case(
+        nodes=1200,
+        fibre_angle_deg=90.0,
+        failure_model="progressive",
+        degradation_law="unilateral",
+        closure_law="continuous",
+    )
+    r = sim.simulate(build_model(case))
+    assert r.chip_complete
+    closure = np.array([row["E_closure_Nmm_per_mm"] for row in r.history])
+    W = r.history[-1]["W_tool_Nmm_per_mm"]
+    assert np.all(np.diff(closure) >= -1e-12 * W)
+    assert r.final.damage.closure.strain is not None
