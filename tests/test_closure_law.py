@@ -246,4 +246,54 @@ def test_the_progressive_model_takes_the_continuous_law_too():
     closure = np.array([row["E_closure_Nmm_per_mm"] for row in r.history])
     W = r.history[-1]["W_tool_Nmm_per_mm"]
     assert np.all(np.diff(closure) >= -1e-12 * W)
-    assert r.final.damage.closure.strain is not None
+    assert r.final.damage.closure.offset_stress() is not None  # closures happened, with offsets
+
+
+def test_every_solve_starts_from_the_offsets_of_its_state(monkeypatch):
+    """Each increment (and each re-equilibration after a chip's removal) starts from an equilibrium
+    whose prestress is that of the damage it starts from: at theta 15 the removal leaves closed
+    cracks with offsets in the workpiece."""
+    import efgcut.cutting.chips as chips
+    import efgcut.cutting.equilibrium as equilibrium
+
+    solve = equilibrium.solve_increment
+    checked = []
+
+    def checking(model, base, eq, K, target, counters):
+        expected = prestress_force(model, base.damage)
+        if expected is None:
+            assert eq.prestress is None
+        else:
+            np.testing.assert_allclose(eq.prestress, expected, rtol=1e-12, atol=1e-12 * np.abs(expected).max())
+            checked.append(target)
+        return solve(model, base, eq, K, target, counters)
+
+    monkeypatch.setattr(sim, "solve_increment", checking)
+    monkeypatch.setattr(chips, "solve_increment", checking)
+    case = make_case(nodes=1200, fibre_angle_deg=15.0, chips=2, degradation_law="unilateral", closure_law="continuous")
+    r = sim.simulate(build_model(case))
+    assert len(r.chips) == 2
+    assert checked and max(checked) > r.chips[0].advance_mm  # offsets in play after the removal
+
+
+def test_a_point_that_fails_further_keeps_the_strain_its_cracks_closed_at(model):
+    f = model.failure
+    p = int(np.flatnonzero(model.zone.chip_zone)[0])
+    state = f.evaluate(_uniform(model, _xy([0.0, 1e-3, 3e-3])), 0.0, _damaged(model, {p: SHEAR}))
+    eps_star = _xy([0.0, -1e-3, 4e-3])
+    shut = f.evaluate(_uniform(model, eps_star), 0.0, state)
+    assert shut.closure.bits[p] & MATRIX_CLOSED
+    np.testing.assert_allclose(shut.closure.strain[p], eps_star, atol=1e-12)
+    # the point fails across the fibres too, its closure bits unchanged
+    failed = replace(shut, modes=np.where(np.arange(model.region.n_points) == p, SHEAR | TRANSVERSE, shut.modes))
+    eps = strains(model.region, _uniform(model, eps_star))
+    was, changed = shut.modes != 0, failed.modes != shut.modes
+    table = f.stiffness_table
+
+    def stiffness_of(bits, points):
+        return table[failed.modes[points] * N_CLOSURE + bits]
+
+    after = f.closure.carried(shut.closure, replace(shut.closure), eps, was, changed, stiffness_of)
+    np.testing.assert_allclose(after.strain[p], shut.closure.strain[p])
+    A = stiffness_of(shut.closure.bits[[p]], np.array([p]))[0] - stiffness_of(np.zeros(1, np.int64), np.array([p]))[0]
+    np.testing.assert_allclose(after.stress[p], -A @ shut.closure.strain[p], rtol=1e-12)
