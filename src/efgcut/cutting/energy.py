@@ -28,7 +28,7 @@ Every term is cumulative from the start of the cut, in N mm per mm of cutting wi
   release at fixed displacement (`closure_release`), negative where closing cracks regain
   stiffness: energy the switch of the law adds, which no force supplies (zero under the
   symmetric law; under the continuous closure law a closing releases nothing and an opening
-  releases a non-negative amount, so E_closure >= 0).
+  releases a non-negative amount to a few 1e-5 of itself, so E_closure does not fall).
 - D_failure, the remainder W - U - U_contact - D_friction - E_chips - E_released - E_closure: what
   instant (or progressive) degradation releases at fixed advance, and the round-off of the
   trapezoid rule where the contact set or a point's stick/slip changes within an increment.

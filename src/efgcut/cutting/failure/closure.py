@@ -20,8 +20,11 @@ there on: sigma = D_open eps + A (eps - eps*), psi = 1/2 eps.D_open.eps + 1/2 (e
 eps*) (the friction of closed faces resists the sliding after they touch, not the one before).
 Whenever a point's bits change (a crack closes, or opens, or another closes) its closed cracks
 close again at the strain reached (eps* = eps): a closure then changes neither stress nor energy,
-and an opening, or a second closure, releases 1/2 (eps - eps*).A.(eps - eps*) >= 0 (closure only
-raises the stiffness factors). A point that fails further keeps eps* (its A and D_open change at
+and an opening, or a second closure, releases 1/2 (eps - eps*).A.(eps - eps*) >= 0 to a few 1e-5
+of itself (closure only raises the stiffness factors; regaining E1 lowers nu21, so A is positive
+semi-definite only nearly). Known defect: a change of the bit of a crack family the point's
+failure does not have also counts as a switch (docs/model.md sec. 5.3). A point that fails
+further keeps eps* (its A and D_open change at
 the strain reached: a release booked to failure). A point damaged for the first time takes its
 bits with eps* = 0 (its cracks form closed where the strain across them is compressive, as under
 the secant law). Stored per point as offsets: stress sigma_0 = -A eps* (x-y axes, MPa) and energy
