@@ -24,8 +24,8 @@ and an opening, or a second closure, releases 1/2 (eps - eps*).A.(eps - eps*) >=
 of itself (closure only raises the stiffness factors; regaining E1 lowers nu21, so A is positive
 semi-definite only nearly). Known defect: a change of the bit of a crack family the point's
 failure does not have also counts as a switch (docs/model.md sec. 5.3). A point that fails
-further keeps eps* (its A and D_open change at
-the strain reached: a release booked to failure). A point damaged for the first time takes its
+further keeps eps* (its A and D_open change at the strain reached: a release booked to failure),
+unless its bits change in the same check (then the switch's rule holds). A point damaged for the first time takes its
 bits with eps* = 0 (its cracks form closed where the strain across them is compressive, as under
 the secant law). Stored per point as offsets: stress sigma_0 = -A eps* (x-y axes, MPa) and energy
 psi_0 = 1/2 eps*.A.eps* (N mm/mm^3), so that sigma = D eps + sigma_0, psi = 1/2 eps.D.eps +
