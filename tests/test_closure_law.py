@@ -49,6 +49,16 @@ def _damaged(model, modes_of_points):
     return replace(state, modes=modes)
 
 
+def _sheared_then_shut(model):
+    """A point failed in shear, its matrix crack opened and sheared, then pressed shut while
+    still sheared: (point, open state, closed state, the strain it closed at)."""
+    f = model.failure
+    p = int(np.flatnonzero(model.zone.chip_zone)[0])
+    state = f.evaluate(_uniform(model, _xy([0.0, 1e-3, 3e-3])), 0.0, _damaged(model, {p: SHEAR}))
+    eps_star = _xy([0.0, -1e-3, 4e-3])
+    return p, state, f.evaluate(_uniform(model, eps_star), 0.0, state), eps_star
+
+
 def _psi(model, state, u, p):
     """The energy density at point p: 1/2 eps.D.eps + sigma_0.eps + psi_0."""
     eps = strains(model.region, u)[p]
@@ -95,10 +105,7 @@ def test_closing_keeps_the_stress_and_the_energy_and_stiffens_only_what_follows(
 
 def test_opening_returns_to_the_open_law_and_releases_what_the_closed_crack_stored(model):
     f = model.failure
-    p = int(np.flatnonzero(model.zone.chip_zone)[0])
-    state = f.evaluate(_uniform(model, _xy([0.0, 1e-3, 3e-3])), 0.0, _damaged(model, {p: SHEAR}))
-    eps_star = _xy([0.0, -1e-3, 4e-3])
-    shut = f.evaluate(_uniform(model, eps_star), 0.0, state)
+    p, state, shut, eps_star = _sheared_then_shut(model)
     eps_open = _xy([0.0, 2e-3, 6e-3])
     u_open = _uniform(model, eps_open)
     opened = f.evaluate(u_open, 1e-3, shut)  # the next advance: the flip limit starts again
@@ -278,10 +285,7 @@ def test_every_solve_starts_from_the_offsets_of_its_state(monkeypatch):
 
 def test_a_point_that_fails_further_keeps_the_strain_its_cracks_closed_at(model):
     f = model.failure
-    p = int(np.flatnonzero(model.zone.chip_zone)[0])
-    state = f.evaluate(_uniform(model, _xy([0.0, 1e-3, 3e-3])), 0.0, _damaged(model, {p: SHEAR}))
-    eps_star = _xy([0.0, -1e-3, 4e-3])
-    shut = f.evaluate(_uniform(model, eps_star), 0.0, state)
+    p, state, shut, eps_star = _sheared_then_shut(model)
     assert shut.closure.bits[p] & MATRIX_CLOSED
     np.testing.assert_allclose(shut.closure.strain[p], eps_star, atol=1e-12)
     # the point fails across the fibres too, its closure bits unchanged

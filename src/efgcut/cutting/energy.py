@@ -45,6 +45,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..contact import SLIP, ContactLaw, ContactResponse
+from .failure import closure_offsets
 
 #: history.csv columns of the balance, in order (cumulative, N mm per mm of width).
 ENERGY_COLUMNS = (
@@ -107,24 +108,21 @@ def friction_dissipation(
     return float(np.sum(0.5 * (np.abs(ft_old[slipping]) + np.abs(ft)) * np.abs(plastic)))
 
 
-def _offsets(damage):
-    """The closure state of `damage` if it carries offsets (continuous closure law), else None."""
-    closure = getattr(damage, "closure", None)
-    return None if closure is None or closure.stress is None else closure
-
-
-def offset_energy(model, u: np.ndarray, damage, points: np.ndarray | None = None) -> float:
+def offset_energy(
+    model, u: np.ndarray, damage, points: np.ndarray | None = None, eps_test: np.ndarray | None = None
+) -> float:
     """The continuous closure law's share of the elastic energy at u, over the (selected) points:
     sum_q w_q (sigma_0,q . (B~_q u) + psi_0,q) (efgcut.cutting.failure.closure); 0 without
-    offsets."""
-    closure = _offsets(damage)
+    offsets. eps_test: the test strains B~_q u at those points, if the caller has them."""
+    closure = closure_offsets(damage)
     if closure is None:
         return 0.0
     region = model.region
-    eps_test = (region.test_strain_operator @ u).reshape(-1, 3)
-    w = region.weights
-    if points is not None:
-        eps_test, w = eps_test[points], w[points]
+    w = region.weights if points is None else region.weights[points]
+    if eps_test is None:
+        eps_test = (region.test_strain_operator @ u).reshape(-1, 3)
+        if points is not None:
+            eps_test = eps_test[points]
     return float(w @ closure.offset_energy(eps_test, points))
 
 
@@ -140,7 +138,7 @@ def chip_energy(model, u: np.ndarray, damage, chip: np.ndarray) -> float:
     eps_test = eps if region.symmetric else (region.test_strain_operator @ u).reshape(-1, 3)[points]
     D = model.failure.point_stiffness(damage, points)
     quadratic = 0.5 * float(np.einsum("q,qi,qij,qj->", region.weights[points], eps_test, D, eps))
-    return quadratic + offset_energy(model, u, damage, points)
+    return quadratic + offset_energy(model, u, damage, points, eps_test)
 
 
 def degradation_release(model, u: np.ndarray, old, new) -> float:

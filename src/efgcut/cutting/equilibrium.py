@@ -33,7 +33,7 @@ from ..contact import OPEN, SLIP, STICK, ContactResponse, contact_response, tang
 from ..solver import PatternSolver, factorize
 from ..solver.lowrank import LowRankSolver
 from .energy import closure_release, contact_energy, elastic_energy, friction_dissipation, offset_energy
-from .failure import DamageState, StiffnessChange, closings_only, stiffness_change
+from .failure import DamageState, StiffnessChange, closings_only, closure_offsets, stiffness_change
 from .model import CuttingModel
 from .tool import TOOL_PARTS
 
@@ -486,7 +486,7 @@ def _degraded(
 def prestress_force(model: CuttingModel, damage: DamageState) -> np.ndarray | None:
     """(n_dof,) the internal force of the stress offsets of the continuous closure law,
     sum_q w_q B~_q^T sigma_0,q (removed points weigh nothing); None without offsets."""
-    closure = getattr(damage, "closure", None)
+    closure = closure_offsets(damage)
     stress = None if closure is None else closure.offset_stress()
     return None if stress is None else internal_force(model.region, stress)
 

@@ -13,6 +13,7 @@ import numpy as np
 from ..assembly import strains, stresses
 from ..assembly.region import vector_operator
 from ..cutting.chips import active_nodes
+from ..cutting.failure import closure_offsets
 from ..material import LONGITUDINAL, SEPARATION, SHEAR, TRANSVERSE
 from ..postprocess import FieldRecovery
 from .atomic import naming, write_text_atomic
@@ -78,7 +79,7 @@ class VtkWriter:
         at_nodes = self._at_nodes(state.u, D_ip[self._node_ip])
         u_nodes, sig_nodes = at_nodes.displacement, at_nodes.stress
         # the continuous closure law's stress offsets (a node takes its nearest point's)
-        closure = getattr(state.damage, "closure", None)
+        closure = closure_offsets(state.damage)
         offsets = None if closure is None else closure.offset_stress()
         if offsets is not None:
             sig_nodes = sig_nodes + offsets[self._node_ip]

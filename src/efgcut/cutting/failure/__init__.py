@@ -28,6 +28,7 @@ from .state import (
     InstantState,
     ProgressiveState,
     closings_only,
+    closure_offsets,
     failure_counts,
 )
 from .stiffness import StiffnessChange, stiffness_change
@@ -36,6 +37,7 @@ from .zone import CuttingZone, build_cutting_zone
 
 __all__ = [
     "closings_only",
+    "closure_offsets",
     "CLOSURE_BAND",
     "FULLY_DAMAGED",
     "MAX_FLIPS",

@@ -109,13 +109,20 @@ def closure_changed(old: DamageState, new: DamageState) -> np.ndarray:
     return new.closure.bits != old.closure.bits
 
 
+def closure_offsets(damage: DamageState | None) -> ClosureState | None:
+    """The closure state of `damage` if it carries the continuous closure law's offsets, else
+    None (symmetric or secant law, or no state)."""
+    closure = None if damage is None else damage.closure
+    return None if closure is None or closure.stress is None else closure
+
+
 def closings_only(failure, old: DamageState, new: DamageState) -> bool:
     """Whether the change from old to new only closes cracks of points whose cracks were all open,
     under the continuous closure law (no failure changed, nothing else switched): a change that
     keeps every point's stress at the displacement it was found at, so that the state stays in
     equilibrium (closure.py; a second closure or an opening changes the stress)."""
-    c_old, c_new = old.closure, new.closure
-    if c_new is None or c_old is None or c_new.stress is None:
+    c_old, c_new = old.closure, closure_offsets(new)
+    if c_new is None or c_old is None:
         return False
     if failure.changed_points(old, replace(new, closure=c_old)).size:
         return False
