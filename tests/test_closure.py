@@ -22,6 +22,7 @@ from efgcut.material import (
     UD_GFRP_STRENGTHS,
     Degradation,
     closure_flags,
+    crack_families,
     strain_rotation,
 )
 from efgcut.material.damage import FC, FT, MT
@@ -86,6 +87,62 @@ def test_closure_flips_at_most_max_flips_per_advance():
     # the tool moves on: the point may change again
     state = c.update(np.array([[0.0, big, 0.0]]), state, damaged, damaged, 0.1005)
     assert state.bits[0] == 0 and state.flips[0] == 1
+
+
+def test_a_point_has_the_bits_of_its_own_crack_families_only():
+    # theta 0: eps_11 = eps_xx (across a fibre crack), eps_22 = eps_yy (a matrix crack, the plane)
+    c = CrackClosure.build(UD_GFRP.rotated(0.0), UD_GFRP_STRENGTHS, SHARE, "continuous")
+    big = 10 * c.band.max()
+    matrix = crack_families(np.array([TRANSVERSE]))
+    assert matrix.tolist() == [MATRIX_CLOSED]
+    assert crack_families(np.array([LONGITUDINAL | SHEAR, SEPARATION, 0])).tolist() == [
+        FIBRE_CLOSED | MATRIX_CLOSED,
+        PLANE_CLOSED,
+        0,
+    ]
+    one = np.ones(1, bool)
+    state = c.update(np.array([[-big, -big, 0.0]]), c.initial(1), ~one, one, 0.1, families=(0 * matrix, matrix))
+    assert state.bits.tolist() == [MATRIX_CLOSED]  # all three strains compressive: only its crack
+    # the strain across the fibres (a crack it does not have) turns: nothing switches or flips
+    again = c.update(np.array([[big, -big, 0.0]]), state, one, one, 0.1, families=(matrix, matrix))
+    assert again.bits.tolist() == [MATRIX_CLOSED] and again.flips.tolist() == [0]
+    # it fails across the fibres too: the new family takes the plain sign, without the band
+    both = crack_families(np.array([TRANSVERSE | LONGITUDINAL]))
+    small = 0.5 * c.band[0]
+    gained = c.update(np.array([[-small, -big, 0.0]]), state, one, one, 0.1, families=(matrix, both))
+    assert gained.bits.tolist() == [MATRIX_CLOSED | FIBRE_CLOSED]
+    # without families every damaged point has all three (what the check did before)
+    assert c.update(np.array([[-big, -big, 0.0]]), c.initial(1), ~one, one, 0.1).bits.tolist() == [7]
+
+
+def test_a_change_across_an_absent_family_keeps_the_closed_crack_stress():
+    # a transverse (matrix) crack closed at eps*, then the strain along the fibres changes sign:
+    # the point's stiffness is the same, so its eps* and offsets stay (no switch booked)
+    c = CrackClosure.build(UD_GFRP.rotated(0.0), UD_GFRP_STRENGTHS, SHARE, "continuous")
+    big = 10 * c.band.max()
+    table = UD_GFRP.rotated(0.0).stiffness(D.unilateral(np.full(8, TRANSVERSE), np.arange(8), SHARE))
+
+    def stiffness_of(bits, points):
+        return table[bits]
+
+    one, fam = np.ones(1, bool), crack_families(np.array([TRANSVERSE]))
+    eps0 = np.array([[big, big, 0.0]])  # damaged open
+    state = c.carried(
+        c.initial(1),
+        c.update(eps0, c.initial(1), ~one, one, 0.1, families=(0 * fam, fam)),
+        eps0,
+        ~one,
+        one,
+        stiffness_of,
+    )
+    eps1 = np.array([[big, -2 * big, 0.0]])  # closes at eps1
+    state = c.carried(state, c.update(eps1, state, one, one, 0.2, families=(fam, fam)), eps1, one, ~one, stiffness_of)
+    assert state.bits.tolist() == [MATRIX_CLOSED] and state.strain[0].tolist() == eps1[0].tolist()
+    eps2 = np.array([[-big, -3 * big, 0.0]])  # along the fibres now compressive
+    after = c.carried(state, c.update(eps2, state, one, one, 0.3, families=(fam, fam)), eps2, one, ~one, stiffness_of)
+    np.testing.assert_array_equal(after.strain, state.strain)
+    np.testing.assert_array_equal(after.stress, state.stress)
+    assert np.abs(after.stress).max() > 0  # the closed crack carries its offset
 
 
 def test_seed_model_refuses_unilateral_degradation():

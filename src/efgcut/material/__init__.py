@@ -2,6 +2,7 @@
 the named materials with their sources (`library`)."""
 
 from .failure import (
+    ALL_FAMILIES,
     FIBRE_CLOSED,
     LONGITUDINAL,
     MATRIX_CLOSED,
@@ -12,6 +13,7 @@ from .failure import (
     TRANSVERSE,
     Degradation,
     closure_flags,
+    crack_families,
     max_stress_index,
     max_stress_modes,
     primary_index,
@@ -30,6 +32,7 @@ from .orthotropic import (
 )
 
 __all__ = [
+    "ALL_FAMILIES",
     "FIBRE_CLOSED",
     "LONGITUDINAL",
     "MATRIX_CLOSED",
@@ -40,6 +43,7 @@ __all__ = [
     "TRANSVERSE",
     "Degradation",
     "closure_flags",
+    "crack_families",
     "max_stress_index",
     "max_stress_modes",
     "primary_index",

@@ -80,6 +80,19 @@ class Degradation:
 #: Closure bits of a damaged point: the strain across each crack family is compressive.
 FIBRE_CLOSED, MATRIX_CLOSED, PLANE_CLOSED = 1, 2, 4
 N_CLOSURE = 8  # combinations of the three bits
+ALL_FAMILIES = FIBRE_CLOSED | MATRIX_CLOSED | PLANE_CLOSED
+
+
+def crack_families(modes: np.ndarray) -> np.ndarray:
+    """(n,) the closure bits of the crack families (n,) mode flags have: a fibre crack for
+    longitudinal failure, a matrix crack for transverse or shear failure, the separated cutting
+    plane for separation (as `Degradation.unilateral` degrades them). Only these bits can change
+    a point's stiffness; the others stay 0."""
+    modes = np.asarray(modes)
+    families = np.where((modes & LONGITUDINAL) > 0, FIBRE_CLOSED, 0)
+    families |= np.where((modes & (TRANSVERSE | SHEAR)) > 0, MATRIX_CLOSED, 0)
+    families |= np.where((modes & SEPARATION) > 0, PLANE_CLOSED, 0)
+    return families.astype(np.int64)
 
 
 def closure_flags(
@@ -95,13 +108,16 @@ def closure_flags(
     it (eps_11 for a fibre crack, eps_22 for a matrix crack, eps_yy for the separated cutting
     plane) is compressive. With hysteresis: a closed crack opens only above +band, an open one
     closes only below -band (band (3,) strains for the three families); fresh (n,) points, newly
-    damaged, take the plain sign. held: (material, yy) strains that decide whether a closed crack
-    opens, in place of the strains themselves (the continuous closure law's stress measure)."""
+    damaged, take the plain sign (fresh (n, 3): per family, for a point whose family is new).
+    held: (material, yy) strains that decide whether a closed crack opens, in place of the strains
+    themselves (the continuous closure law's stress measure)."""
     strain = np.stack([eps_material[:, 0], eps_material[:, 1], eps_yy], axis=1)
     opens = strain if held is None else np.stack([held[0][:, 0], held[0][:, 1], held[1]], axis=1)
     bits = np.array([FIBRE_CLOSED, MATRIX_CLOSED, PLANE_CLOSED])
     was = (np.asarray(previous)[:, None] & bits) > 0
-    band = np.where(np.asarray(fresh)[:, None], 0.0, np.asarray(band, float)[None, :])
+    fresh = np.asarray(fresh, bool)
+    fresh = fresh[:, None] if fresh.ndim == 1 else fresh
+    band = np.where(fresh, 0.0, np.asarray(band, float)[None, :])
     closed = np.where(was, opens <= band, strain < -band)
     return (closed * bits).sum(axis=1).astype(np.int64)
 

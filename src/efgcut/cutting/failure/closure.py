@@ -22,8 +22,10 @@ Whenever a point's bits change (a crack closes, or opens, or another closes) its
 close again at the strain reached (eps* = eps): a closure then changes neither stress nor energy,
 and an opening, or a second closure, releases 1/2 (eps - eps*).A.(eps - eps*) >= 0 to a few 1e-5
 of itself (closure only raises the stiffness factors; regaining E1 lowers nu21, so A is positive
-semi-definite only nearly). Known defect: a change of the bit of a crack family the point's
-failure does not have also counts as a switch (docs/model.md sec. 5.3). A point that fails
+semi-definite only nearly). A point has the bits of the crack families its failure has, and no
+others (`efgcut.material.crack_families`): a bit that could not change its stiffness neither
+counts as a switch nor uses up its flips; a family a point gains takes the plain sign of its
+strain, like a point damaged for the first time. A point that fails
 further keeps eps* (its A and D_open change at the strain reached: a release booked to failure),
 unless its bits change in the same check (then the switch's rule holds). A point damaged for the first time takes its
 bits with eps* = 0 (its cracks form closed where the strain across them is compressive, as under
@@ -41,7 +43,15 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ...material import RotatedMaterial, Strengths, closure_flags
+from ...material import (
+    ALL_FAMILIES,
+    FIBRE_CLOSED,
+    MATRIX_CLOSED,
+    PLANE_CLOSED,
+    RotatedMaterial,
+    Strengths,
+    closure_flags,
+)
 
 #: The hysteresis band of each crack family, as a fraction of the family's tensile initiation
 #: strain (X_T / E1 across a fibre crack, Y_T / E2 across a matrix crack and the cutting plane).
@@ -164,12 +174,15 @@ class CrackClosure:
         advance: float,
         removed: np.ndarray | None = None,
         held: np.ndarray | None = None,
+        families: tuple[np.ndarray, np.ndarray] | None = None,
     ) -> ClosureState:
         """The closure of the points damaged now (bits 0 elsewhere) at strains eps_xy (n, 3) in
         x-y axes; was_damaged: the points damaged before (their bits keep the hysteresis and the
         flip limit; the others take the plain sign); removed: points whose bits stay as they were;
         held (n, 3): the strains that decide whether a closed crack opens (`held_strains`; None:
-        eps_xy). The offsets stay those of `previous` (`carried` updates them)."""
+        eps_xy); families: (before, now), (n,) the closure bits of the crack families each point
+        had before and has now (`efgcut.material.crack_families`; None: all three at every damaged
+        point). The offsets stay those of `previous` (`carried` updates them)."""
         n = len(eps_xy)
         bits = np.zeros(n, np.int64)
         at = np.flatnonzero(damaged)
@@ -179,11 +192,16 @@ class CrackClosure:
             if held is not None:
                 h = held[at]
                 closed = (self.material.to_material_strains(h), h[:, 1])
-            bits[at] = closure_flags(
+            if families is None:
+                had, has = np.where(was_damaged[at], ALL_FAMILIES, 0), np.full(at.size, ALL_FAMILIES)
+            else:
+                had, has = families[0][at], families[1][at]
+            fresh = (had[:, None] & np.array([FIBRE_CLOSED, MATRIX_CLOSED, PLANE_CLOSED])[None]) == 0
+            bits[at] = has & closure_flags(
                 self.material.to_material_strains(eps),
                 eps[:, 1],
                 previous.bits[at],
-                ~was_damaged[at],
+                fresh,
                 self.band,
                 closed,
             )

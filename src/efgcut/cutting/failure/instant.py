@@ -37,6 +37,7 @@ from ...material import (
     Degradation,
     RotatedMaterial,
     Strengths,
+    crack_families,
     max_stress_index,
     max_stress_modes,
     primary_index,
@@ -214,13 +215,15 @@ class InstantFailure:
             eps = strains(self.region, u)
             removed = state.chips.removed
             held = self.closure.held_strains(eps, state.closure)
-            closure = self.closure.update(eps, state.closure, state.modes != 0, modes != 0, advance, removed, held)
+            families = (crack_families(state.modes), crack_families(modes))
+            was, now = state.modes != 0, modes != 0
+            closure = self.closure.update(eps, state.closure, was, now, advance, removed, held, families)
             table = self.stiffness_table
 
             def stiffness_of(bits: np.ndarray, points: np.ndarray) -> np.ndarray:
                 return table[modes[points] * N_CLOSURE + bits]
 
-            was, failed = state.modes != 0, modes != state.modes
+            failed = modes != state.modes
             closure = self.closure.carried(state.closure, closure, eps, was, failed, stiffness_of)
         return replace(state, modes=modes, plane_failed=plane_failed, onset=onset, closure=closure)
 

@@ -39,6 +39,11 @@ _MODE_FLAG = np.array([LONGITUDINAL, LONGITUDINAL, TRANSVERSE, TRANSVERSE, SHEAR
 _MODE_CRACK = np.array([FIBRE_CLOSED, 0, MATRIX_CLOSED, 0, MATRIX_CLOSED])
 
 
+def _crack_families(damage: np.ndarray) -> np.ndarray:
+    """(n,) the closure bits of the crack families of (n, 5) damage: those of its damaged modes."""
+    return np.bitwise_or.reduce(np.where(damage > 0, _MODE_CRACK[None, :], 0), axis=1).astype(np.int64)
+
+
 def mode_strength_modulus(s: Strengths, material: RotatedMaterial) -> tuple[np.ndarray, np.ndarray]:
     """(5,) initiation strength (MPa) and modulus (MPa) of each damage mode (FT, FC, MT, MC, S)."""
     m = material.material
@@ -160,8 +165,11 @@ class ProgressiveFailure:
         now[self.points] = np.any(damage > 0, axis=1)
         eps_all = np.zeros((n, 3))
         eps_all[self.points] = eps
+        families = (np.zeros(n, np.int64), np.zeros(n, np.int64))
+        families[0][self.points] = _crack_families(state.damage)
+        families[1][self.points] = _crack_families(damage)
         held = self.closure.held_strains(eps_all, state.closure)
-        new = self.closure.update(eps_all, state.closure, before, now, advance, state.chips.removed, held)
+        new = self.closure.update(eps_all, state.closure, before, now, advance, state.chips.removed, held, families)
         zone_index = np.full(n, -1)
         zone_index[self.points] = np.arange(len(self.points))
 
