@@ -1,5 +1,7 @@
 """Consecutive chips: what a chip consists of, its removal, and the forces after the first chip."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from scipy.spatial import cKDTree
@@ -174,6 +176,29 @@ def test_a_removed_chip_carries_no_load_and_no_contact(first_chip):
     # the chip's failure modes are frozen: a later check cannot change them
     later = new.failure.evaluate(removal.u * 3.0, state.advance, removal.damage)
     assert np.array_equal(later.modes[chip], removal.damage.modes[chip])
+
+
+def test_the_machined_surface_can_lie_where_the_chip_separates(first_chip):
+    # the first chip's removal again, with the new surface's points placed where the chip
+    # separates (machined_surface = "separation"; here the cutting plane of the sharp tool)
+    model, state, chip, removal = first_chip
+    case = model.case.model_copy(update={"machined_surface": "separation"})
+    new = remove_chip(
+        replace(model, case=case), state.u, state.damage, model.stiffness_intact, chip, state.advance
+    ).model
+    fresh = new.slave_kind == ContactPointKind.NEW_SURFACE
+    ip = model.region.points
+    owner, points = ip[new.slave_owner[fresh]], new.slave_points[fresh]
+    y_sep = model.zone.y_cut
+    under = owner[:, 1] <= y_sep
+    assert under.sum() >= 3
+    np.testing.assert_allclose(points[under, 1], y_sep, rtol=0, atol=1e-12)
+    # each on the graph edge from its owner up to a removed point (at most 1.6 spacings long)
+    reach = np.linalg.norm(points - owner, axis=1)
+    assert np.all(reach <= 1.6 * model.ip_spacing[new.slave_owner[fresh]] * (1 + 1e-9))
+    # midpoints (the default) put them half a row off, wherever the rows fall
+    old = removal.model.slave_points[removal.model.slave_kind == ContactPointKind.NEW_SURFACE]
+    assert np.abs(old[:, 1] - model.zone.y_cut).max() > 1e-4
 
 
 def test_the_next_chip_does_not_count_the_failure_the_last_one_left(first_chip):

@@ -208,7 +208,7 @@ def test_under_the_continuous_law_closure_creates_no_energy_and_failure_only_dis
     terms = {c: np.array([row[c] for row in r.history]) for c in ENERGY_COLUMNS}
     W = terms["W_tool_Nmm_per_mm"][-1]
     # a closure releases nothing, an opening (or a second closure) a little, never less than
-    # nothing: E_closure never falls (measured: +0.021 against W = 0.39 N mm/mm; the secant law
+    # nothing: E_closure never falls (measured: +0.008 against W = 0.62 N mm/mm; the secant law
     # books -1.73 against W = 0.18, tests/test_energy.py)
     assert np.all(np.diff(terms["E_closure_Nmm_per_mm"]) >= -1e-12 * W)
     assert 0.0 < terms["E_closure_Nmm_per_mm"][-1] < 0.1 * W

@@ -23,10 +23,11 @@ Removing the chip (`remove_chip`) is done on the fixed cloud rather than by dele
   leaves behind would be a rigid body in the latter;
 - its contact points go, and the new free surfaces (the crack face that is the next step, the
   machined surface under the chip) get new contact points, halfway between a removed and a
-  remaining integration point; those on the machined surface see the edge rounded to at least a
-  quarter of the finest cell (material below the cutting plane passes under the edge: a sharp
-  tip's rake face would otherwise catch a surface point at the tip's own height and push it
-  along, which no increment gets past);
+  remaining integration point (with `machined_surface = "separation"`, those on the machined
+  surface where the line between the two crosses the separation height); those on the
+  machined surface see the edge rounded to at least a quarter of the finest cell (material
+  below the cutting plane passes under the edge: a sharp tip's rake face would otherwise catch a
+  surface point at the tip's own height and push it along, which no increment gets past);
 - nodes whose shape function is below MIN_NODE_SHARE (2 %) at every remaining integration point
   hold almost nothing and are pinned (u = 0, a diagonal entry, their columns taken out of the
   strain operators, so no later damage update couples them again); nodes inside the chip whose
@@ -387,7 +388,10 @@ def _contact_points_after(
     region, zone = model.region, model.zone
     owner = model.slave_owner if model.slave_owner is not None else nearest_points(region, model.slave_points)
     kept = np.flatnonzero(~removed[owner])
-    surface, surface_owner = _new_surface_points(zone.graph.adjacency, region.points, newly, removed, zone.h_fine)
+    y_sep = zone.y_cut if model.case.machined_surface == "separation" else None
+    surface, surface_owner = _new_surface_points(
+        zone.graph.adjacency, region.points, newly, removed, zone.h_fine, y_sep
+    )
     # none where the tool has passed through (the material there has left with the chip)
     outside = model.tool.query(surface, advance).gap >= 0
     surface, surface_owner = surface[outside], surface_owner[outside]
@@ -431,13 +435,22 @@ def nearest_points(region, points: np.ndarray) -> np.ndarray:
     return cKDTree(region.points).query(points)[1]
 
 
-def _new_surface_points(adjacency, points, newly, removed, h_fine) -> tuple[np.ndarray, np.ndarray]:
-    """Contact points on the surfaces a chip leaves: midpoints of the graph's edges from a newly
-    removed to a remaining point, thinned to about one per half finest cell; and the remaining
-    point of each edge (the point it belongs to)."""
+def _new_surface_points(adjacency, points, newly, removed, h_fine, y_sep=None) -> tuple[np.ndarray, np.ndarray]:
+    """Contact points on the surfaces a chip leaves: on the graph's edges from a newly removed to
+    a remaining point, thinned to about one per half finest cell; and the remaining point of each
+    edge (the point it belongs to). Each point lies at the edge's midpoint, or, given a
+    separation height y_sep (mm), where an edge crosses it from above: the machined surface then
+    lies where the chip separates, not where the rows of integration points happen to fall (at
+    their midpoints it lies up to half a row spacing off, and the depth a rounded edge presses
+    follows the cloud: docs/model.md, sec. 5.6); crack faces keep their midpoints."""
     A = adjacency.tocoo()
     across = newly[A.row] & ~removed[A.col]
-    mid = 0.5 * (points[A.row[across]] + points[A.col[across]])
+    top, low = points[A.row[across]], points[A.col[across]]
+    mid = 0.5 * (top + low)
+    if y_sep is not None:
+        crossing = (top[:, 1] > y_sep) & (low[:, 1] <= y_sep)
+        t = np.where(crossing, (top[:, 1] - y_sep) / np.where(crossing, top[:, 1] - low[:, 1], 1.0), 0.5)
+        mid = top + t[:, None] * (low - top)
     if len(mid) == 0:
         return np.zeros((0, 2)), np.zeros(0, np.int64)
     key = np.floor(mid / (0.5 * h_fine)).astype(np.int64)

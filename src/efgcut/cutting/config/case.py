@@ -456,6 +456,15 @@ class CuttingCase(BaseModel):
         "tan(beta / 2), beta measured), it stays on the rake face as a rigid extension of the tool, "
         "pushing the crack face, until the next chip completes (experimental; docs/model.md, sec. 5.8)",
     )
+    machined_surface: Literal["midpoints", "separation"] = Field(
+        "midpoints",
+        json_schema_extra=_unit("-"),
+        description="consecutive chips: where a removed chip's machined surface gets its contact points. "
+        "midpoints: halfway between a removed and a remaining integration point, so that the surface, and the "
+        "depth a rounded edge presses, follow the rows of the cloud; separation: where the line between them "
+        "crosses the height the chip separates at (the cutting plane, or the stagnation point), a property of "
+        "the model (experimental; docs/model.md, sec. 5.6)",
+    )
     max_newton_iterations: int = Field(
         30,
         ge=1,
