@@ -68,12 +68,9 @@ class Degradation:
         with (n,) closure bits: the fibre mode cracks across the fibres, the transverse and shear
         modes along them, the separation along the cutting plane. With every crack open (closure
         0) this is `factors` exactly."""
-        modes = np.asarray(modes)
-        flags = np.array([LONGITUDINAL, TRANSVERSE, SHEAR, SEPARATION])
         rows = np.array([self.longitudinal, self.transverse, self.shear, self.longitudinal], float)
-        cracks = np.array([FIBRE_CLOSED, MATRIX_CLOSED, MATRIX_CLOSED, PLANE_CLOSED])
-        damage = ((modes[:, None] & flags[None]) > 0).astype(float)
-        return unilateral_factors(rows, damage, cracks, closure, shear_share)
+        damage = _flag_damage(modes).astype(float)
+        return unilateral_factors(rows, damage, _FLAG_CRACKS, closure, shear_share)
 
 
 # --- unilateral degradation (crack closure), docs/model.md sec. 5.3 -------------------------
@@ -83,16 +80,30 @@ N_CLOSURE = 8  # combinations of the three bits
 ALL_FAMILIES = FIBRE_CLOSED | MATRIX_CLOSED | PLANE_CLOSED
 
 
+#: The instant model's mode flags, and the crack family each one's failure opens: the fibre mode
+#: cracks across the fibres, the transverse and shear modes along them, the separation along the
+#: cutting plane (`Degradation.unilateral`, `crack_families`).
+_FLAGS = np.array([LONGITUDINAL, TRANSVERSE, SHEAR, SEPARATION])
+_FLAG_CRACKS = np.array([FIBRE_CLOSED, MATRIX_CLOSED, MATRIX_CLOSED, PLANE_CLOSED])
+
+
+def _flag_damage(modes: np.ndarray) -> np.ndarray:
+    """(n, 4) bool: which of _FLAGS each of (n,) mode flags has."""
+    return (np.asarray(modes)[:, None] & _FLAGS[None]) > 0
+
+
+def families_of(damaged: np.ndarray, cracks: np.ndarray) -> np.ndarray:
+    """(n,) the closure bits of the crack families of the damaged modes: damaged (n, m) bool,
+    cracks (m,) each mode's crack family bit (0 for a mode that degrades symmetrically)."""
+    return np.bitwise_or.reduce(np.where(damaged, np.asarray(cracks)[None, :], 0), axis=1).astype(np.int64)
+
+
 def crack_families(modes: np.ndarray) -> np.ndarray:
     """(n,) the closure bits of the crack families (n,) mode flags have: a fibre crack for
     longitudinal failure, a matrix crack for transverse or shear failure, the separated cutting
-    plane for separation (as `Degradation.unilateral` degrades them). Only these bits can change
+    plane for separation (those `Degradation.unilateral` degrades by). Only these bits can change
     a point's stiffness; the others stay 0."""
-    modes = np.asarray(modes)
-    families = np.where((modes & LONGITUDINAL) > 0, FIBRE_CLOSED, 0)
-    families |= np.where((modes & (TRANSVERSE | SHEAR)) > 0, MATRIX_CLOSED, 0)
-    families |= np.where((modes & SEPARATION) > 0, PLANE_CLOSED, 0)
-    return families.astype(np.int64)
+    return families_of(_flag_damage(modes), _FLAG_CRACKS)
 
 
 def closure_flags(

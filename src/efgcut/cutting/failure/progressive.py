@@ -19,6 +19,7 @@ from ...material import (
     Degradation,
     RotatedMaterial,
     Strengths,
+    families_of,
     unilateral_factors,
 )
 from ...material.damage import (
@@ -37,11 +38,6 @@ _MODE_FLAG = np.array([LONGITUDINAL, LONGITUDINAL, TRANSVERSE, TRANSVERSE, SHEAR
 #: Under unilateral degradation, the crack family of each mode whose closure restores stiffness:
 #: the tensile modes and shear; the compressive modes (a crushed or kinked point) stay symmetric.
 _MODE_CRACK = np.array([FIBRE_CLOSED, 0, MATRIX_CLOSED, 0, MATRIX_CLOSED])
-
-
-def _crack_families(damage: np.ndarray) -> np.ndarray:
-    """(n,) the closure bits of the crack families of (n, 5) damage: those of its damaged modes."""
-    return np.bitwise_or.reduce(np.where(damage > 0, _MODE_CRACK[None, :], 0), axis=1).astype(np.int64)
 
 
 def mode_strength_modulus(s: Strengths, material: RotatedMaterial) -> tuple[np.ndarray, np.ndarray]:
@@ -166,8 +162,8 @@ class ProgressiveFailure:
         eps_all = np.zeros((n, 3))
         eps_all[self.points] = eps
         families = (np.zeros(n, np.int64), np.zeros(n, np.int64))
-        families[0][self.points] = _crack_families(state.damage)
-        families[1][self.points] = _crack_families(damage)
+        families[0][self.points] = families_of(state.damage > 0, _MODE_CRACK)
+        families[1][self.points] = families_of(damage > 0, _MODE_CRACK)
         held = self.closure.held_strains(eps_all, state.closure)
         new = self.closure.update(eps_all, state.closure, before, now, advance, state.chips.removed, held, families)
         zone_index = np.full(n, -1)
