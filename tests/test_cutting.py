@@ -442,3 +442,56 @@ def test_consecutive_chips_give_the_top_surface_contact_points_through_the_fine_
     assert top.max() <= reach + single.max_advance_mm + 2 * single.depth_mm
     assert top_multi.max() > top.max() and top_multi.max() <= reach + multi.fine_ahead_mm
     assert ContactPointKind(3).label == "new surface"
+
+
+class _PenaltyOnALine(Equilibrium):
+    """A two-dof stand-in for Equilibrium's residual: r(u) = A u - b + k max(u_0 - c, 0) e_0, the
+    gradient of E(u) = u.A u / 2 - b.u + k max(u_0 - c, 0)^2 / 2, a contact point at u_0 = c
+    behind a stiff penalty k. From u = 0 (open) the Newton step of the open tangent A closes it."""
+
+    A = np.array([[2.0, 0.5], [0.5, 1.0]])
+    b = np.array([1.0, 0.2])
+    k = 1e9
+
+    def __init__(self, c):  # only what the line search reads
+        self.c, self.counters = c, Counters()
+
+    def residual(self, u, base, advance):
+        from types import SimpleNamespace
+
+        return SimpleNamespace(r=self.A @ u - self.b + self.k * max(u[0] - self.c, 0.0) * np.array([1.0, 0.0]))
+
+    def energy(self, u):
+        return 0.5 * u @ self.A @ u - self.b @ u + 0.5 * self.k * max(u[0] - self.c, 0.0) ** 2
+
+
+def test_where_no_step_length_lowers_the_residual_the_step_goes_to_the_energy_minimum_along_it():
+    u = np.zeros(2)
+    du = np.linalg.solve(_PenaltyOnALine.A, _PenaltyOnALine.b)  # the open tangent's Newton step
+    line = _PenaltyOnALine(c=1e-6 * du[0])  # closes at s = 1e-6, below the last halving (1/4096)
+    res0 = line.residual(u, None, 0.0)
+    norm0 = np.linalg.norm(res0.r)
+    # every trial length of the backtracking raises |r|
+    assert all(np.linalg.norm(line.residual(0.5**j * du, None, 0.0).r) > norm0 for j in range(13))
+    got, res = Equilibrium._line_search(line, u, du, res0, None, 0.0)
+    s = got[0] / du[0]
+    assert got == pytest.approx(s * du, rel=1e-12)
+    # the exact minimum of the energy along du (it is quadratic once the point has closed)
+    p = du @ res0.r
+    s_exact = (line.k * du[0] * line.c - p) / (line.k * du[0] ** 2 + du @ line.A @ du)
+    g = du @ res.r
+    assert abs(g) <= 0.1 * abs(p)
+    assert s == pytest.approx(s_exact, rel=0.1)
+    assert line.energy(got) < line.energy(u)
+    assert line.counters.directional_line_searches == 1
+
+
+def test_a_step_that_does_not_descend_takes_the_least_residual_trial():
+    u = np.zeros(2)
+    du = -np.linalg.solve(_PenaltyOnALine.A, _PenaltyOnALine.b)  # uphill: du . r(0) > 0
+    line = _PenaltyOnALine(c=1.0)  # open all along: |r| grows at every length
+    res0 = line.residual(u, None, 0.0)
+    got, _ = Equilibrium._line_search(line, u, du, res0, None, 0.0)
+    trials = [0.5**j * du for j in range(13)]
+    least = min(trials, key=lambda t: np.linalg.norm(line.residual(t, None, 0.0).r))
+    assert got == pytest.approx(least) and line.counters.directional_line_searches == 0

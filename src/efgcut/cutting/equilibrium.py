@@ -66,6 +66,7 @@ class Counters:
     failure_loops: int = 0
     damage_updates: int = 0  # failure checks absorbed as low-rank updates (no factorisation)
     stick_continuations: int = 0  # failed solves that converged through a softer stick
+    directional_line_searches: int = 0  # Newton steps taken where du . r vanishes (|r| found no descent)
     times: dict = field(
         default_factory=lambda: {
             "factorization": 0.0,
@@ -397,27 +398,77 @@ class Equilibrium:
             du = self.tangent.correction(res.r, res.response)
             self.counters.times["solve"] += time.perf_counter() - t
             self.counters.newton_iterations += 1
-            u, res = self._line_search(u, du, norm, base, advance)
+            u, res = self._line_search(u, du, res, base, advance)
         raise AssertionError("unreachable")
 
-    def _line_search(self, u, du, norm, base, advance, max_halvings: int = 12) -> tuple[np.ndarray, Residual]:
+    def _line_search(self, u, du, res: Residual, base, advance, max_halvings: int = 12) -> tuple[np.ndarray, Residual]:
         """Backtrack along du while the residual does not fall: stick/slip switches can make a
         full Newton step overshoot and cycle. Cheap: a residual costs one matvec and a contact
         query. Down to 1/4096 of the step: with a heavily damaged chip in contact the residual
         can still grow at 1/32 of the Newton step, and Newton then creeps and the stepper cuts
-        back (measured: docs/benchmarks.md, "Cutting core")."""
+        back (measured: docs/benchmarks.md, "Cutting core").
+
+        If no step length lowers |r|, the step goes to where the residual is orthogonal to du
+        (`_directional_root`). |r| is no merit function of a contact residual: where contact
+        points open and close within the step, the Newton direction need not lower it at any
+        length, and the least bad trial taken instead lets Newton cycle through the same contact
+        states (measured at theta 90 under a 0.05 mm edge: docs/model.md, sec. 5.3). Where the
+        residual is the gradient of an energy (a symmetric stiffness, frictionless or sticking
+        contact), du . r(u + s du) is the energy's slope along du, and its root is the energy's
+        minimum on that line, which a Newton direction descends to."""
+        norm = float(np.linalg.norm(res.r))
         best = None
+        full = None
         s = 1.0
         for _ in range(max_halvings + 1):
             trial = u + s * du
-            res = self.residual(trial, base, advance)
-            n = float(np.linalg.norm(res.r))
-            if best is None or n < best[0]:
-                best = (n, trial, res)
+            res_s = self.residual(trial, base, advance)
+            full = full or (trial, res_s)
+            n = float(np.linalg.norm(res_s.r))
             if n <= (1.0 - 1e-4 * s) * norm:
-                break
+                return trial, res_s
+            if best is None or n < best[0]:
+                best = (n, trial, res_s)
             s *= 0.5
-        return best[1], best[2]
+        step = self._directional_root(u, du, res, full, base, advance)
+        if step is None:
+            return best[1], best[2]
+        self.counters.directional_line_searches += 1
+        return step
+
+    def _directional_root(
+        self, u, du, res: Residual, full: tuple[np.ndarray, Residual], base, advance, max_evaluations: int = 20
+    ) -> tuple[np.ndarray, Residual] | None:
+        """The step u + s du, 0 < s <= 1, at which g(s) = du . r(u + s du) has fallen to a tenth
+        of |g(0)| (Illinois regula falsi on [0, 1]); the full step if g(1) <= 0 still; None if du
+        does not descend (g(0) >= 0) or the search does not settle."""
+        g0 = float(du @ res.r)
+        if not g0 < 0.0:
+            return None
+        g1 = float(du @ full[1].r)
+        if g1 <= 0.0:
+            return full
+        a, ga, b, gb = 0.0, g0, 1.0, g1
+        side = 0
+        for _ in range(max_evaluations):
+            s = b - gb * (b - a) / (gb - ga)
+            trial = u + s * du
+            res_s = self.residual(trial, base, advance)
+            g = float(du @ res_s.r)
+            if not np.isfinite(g):
+                return None
+            if abs(g) <= 0.1 * -g0:
+                return trial, res_s
+            # Illinois: halve the weight of the end that stays, so the bracket shrinks from both sides
+            if g < 0.0:
+                a, ga = s, g
+                gb = gb * 0.5 if side == -1 else gb
+                side = -1
+            else:
+                b, gb = s, g
+                ga = ga * 0.5 if side == 1 else ga
+                side = 1
+        return None
 
 
 @dataclass(frozen=True)
