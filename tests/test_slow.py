@@ -41,3 +41,26 @@ def test_nonlocal_forces_converge_under_refinement(theta):
         assert r.chip_complete
         peaks[n] = r.peak_cutting_force
     assert peaks[16000] == pytest.approx(peaks[9288], rel=0.10)
+
+
+def test_the_experiments_edge_at_theta_90_cuts_past_the_contact_cycle_that_stopped_it():
+    """4,000 nodes, rake 5, a 0.05 mm edge, theta 90, unilateral law with continuous closure,
+    tracked growth: at 22.6 um, before the first chip, a contact point under the edge went open ->
+    stick -> slip -> open while |r| backtracking took the least bad trial, until the stepper gave
+    up. With the step to where du . r vanishes the first chip completes and the cut goes on."""
+    case = make_case(
+        nodes=4000,
+        fibre_angle_deg=90.0,
+        edge_radius_mm=0.05,
+        chips=40,
+        cut_length_mm=0.04,
+        degradation_law="unilateral",
+        separation="stagnation-point",
+        failure_growth="tracked",
+        max_failure_loops=3000,
+        closure_law="continuous",
+    )
+    r = simulate(build_model(case))
+    assert r.stop_reason == "cut_length" and len(r.chips) >= 1
+    assert r.counters.directional_line_searches > 0
+    assert r.chips[0].peak_cutting_force > 0
