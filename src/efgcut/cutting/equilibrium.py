@@ -412,7 +412,7 @@ class Equilibrium:
         (`_directional_root`). |r| is no merit function of a contact residual: where contact
         points open and close within the step, the Newton direction need not lower it at any
         length, and the least bad trial taken instead lets Newton cycle through the same contact
-        states (measured at theta 90 under a 0.05 mm edge: docs/model.md, sec. 5.3). Where the
+        states (measured at theta 90 under a 0.05 mm edge: docs/model.md, sec. 6). Where the
         residual is the gradient of an energy (a symmetric stiffness, frictionless or sticking
         contact), du . r(u + s du) is the energy's slope along du, and its root is the energy's
         minimum on that line, which a Newton direction descends to."""
