@@ -449,8 +449,9 @@ def _new_surface_points(adjacency, points, newly, removed, h_fine, y_sep=None) -
     mid = 0.5 * (top + low)
     if y_sep is not None:
         crossing = (top[:, 1] > y_sep) & (low[:, 1] <= y_sep)
-        t = np.where(crossing, (top[:, 1] - y_sep) / np.where(crossing, top[:, 1] - low[:, 1], 1.0), 0.5)
-        mid = top + t[:, None] * (low - top)
+        top, low = top[crossing], low[crossing]
+        t = (top[:, 1] - y_sep) / (top[:, 1] - low[:, 1])
+        mid[crossing] = top + t[:, None] * (low - top)
     if len(mid) == 0:
         return np.zeros((0, 2)), np.zeros(0, np.int64)
     key = np.floor(mid / (0.5 * h_fine)).astype(np.int64)
