@@ -318,6 +318,44 @@ def test_paraview_shows_a_removed_chip_gone(two_chips, tmp_path):
     assert len(nodes_after.points) < result.model.region.n_nodes
 
 
+def test_paraview_snapshots_written_on_threads_are_the_serial_writers_files(two_chips, tmp_path):
+    """The threaded writer (`write_all`) writes the same bytes as one snapshot after another, and
+    its collection lists every snapshot in order."""
+    from efgcut.io.vtk import VtkWriter
+
+    snapshots = two_chips.snapshots
+    assert len(snapshots) >= 4
+    VtkWriter(tmp_path / "threads", two_chips.model).write_all(snapshots, workers=2)
+    serial = VtkWriter(tmp_path / "serial", two_chips.model)
+    for i, state in enumerate(snapshots):
+        serial.write(i, state)
+    files = sorted(p.name for p in (tmp_path / "serial" / "vtk").iterdir())
+    assert len(files) == 3 * len(snapshots)
+    assert files == sorted(p.name for p in (tmp_path / "threads" / "vtk").iterdir())
+    for name in files:
+        assert (tmp_path / "threads" / "vtk" / name).read_bytes() == (tmp_path / "serial" / "vtk" / name).read_bytes()
+    assert (tmp_path / "threads" / "results.pvd").read_text() == (tmp_path / "serial" / "results.pvd").read_text()
+
+
+def test_a_snapshot_that_cannot_be_written_stops_the_threaded_writer_with_whole_snapshots_listed(
+    two_chips, tmp_path, monkeypatch
+):
+    import efgcut.io.vtk as vtk
+
+    write = vtk._write_vtu
+
+    def full_disk_at_the_third(path, mesh):
+        if path.name.endswith("_0002.vtu"):
+            raise OSError(28, "No space left on device", str(path))
+        write(path, mesh)
+
+    monkeypatch.setattr(vtk, "_write_vtu", full_disk_at_the_third)
+    with pytest.raises(OSError, match="No space"):
+        vtk.VtkWriter(tmp_path, two_chips.model).write_all(two_chips.snapshots, workers=2)
+    listed = (tmp_path / "results.pvd").read_text()
+    assert "_0000.vtu" in listed and "_0001.vtu" in listed and "_0002.vtu" not in listed
+
+
 @pytest.mark.parametrize("where", ["removal", "later increment"])
 def test_a_factorisation_that_fails_after_a_chip_ends_the_cut_with_its_results(monkeypatch, where):
     """A stiffness that cannot be factorised after the first chip (e.g. a piece the removal left

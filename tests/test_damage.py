@@ -94,6 +94,22 @@ def test_gridded_average_keeps_constants_and_linear_fields_and_matches_the_direc
     assert np.abs((A @ f) - (direct @ f))[inner].max() < 1e-3
 
 
+def test_a_gridded_average_retargeted_is_the_one_built_at_those_targets():
+    """The averaged sampler reads the cutting plane and the integration points from one grid
+    pass (`grid_values`, `retargeted`): the same numbers as building each average apart."""
+    p, w = _grid_points(60)
+    box = (0.0, 1.0, 0.0, 1.0)
+    plane = np.column_stack([np.linspace(0.02, 0.98, 37), np.full(37, 0.41)])
+    points = GriddedAverage.build(p, p, w, 0.05, box)
+    apart = GriddedAverage.build(plane, p, w, 0.05, box)
+    shared = points.retargeted(plane)
+    f = np.column_stack([np.sin(3 * p[:, 0]) + p[:, 1] ** 2, p[:, 0] * p[:, 1], np.cos(p[:, 1])])
+    assert np.array_equal(shared @ f, apart @ f)
+    grid = points.grid_values(f)
+    assert np.array_equal(shared.interpolate @ grid, apart @ f)
+    assert np.array_equal(points.interpolate @ grid, points @ f)
+
+
 def test_gridded_average_memory_grows_linearly_with_the_points():
     def sizes(n):
         p, w = _grid_points(n)

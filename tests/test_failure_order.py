@@ -88,7 +88,7 @@ def test_removed_points_do_not_set_the_scale_of_the_events(failure):
     can no longer fail: it must not be the most critical point that holds every other back."""
     from dataclasses import replace
 
-    from efgcut.cutting.failure import ChipMasks
+    from efgcut.cutting.failure import ChipMasks, StrainField
 
     state = failure.initial_state()
     state = replace(state, onset=True)
@@ -98,7 +98,7 @@ def test_removed_points_do_not_set_the_scale_of_the_events(failure):
     everything = failure.evaluate(u, 0.0, state)
     assert (everything.modes != 0).sum() > 0.5 * n
     # remove the points whose index is largest: the others must still fail
-    sig = failure.sampler.point_stress(u, failure.point_stiffness(state))
+    sig = failure.sampler.point_stress(StrainField(failure.region, u), failure.point_stiffness(state))
     index = failure._secondary(failure.material.to_material_axes(sig))[1]
     removed = index >= np.quantile(index, 0.95)
     masked = replace(state, chips=ChipMasks(removed, np.zeros(n, bool)))

@@ -7,7 +7,7 @@ use them for chip detection and for averaging stresses over a material length.
 from __future__ import annotations
 
 import itertools
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import scipy.sparse as sp
@@ -99,6 +99,8 @@ class GriddedAverage:
     gather: sp.csr_matrix
     convolve: sp.csr_matrix
     interpolate: sp.csr_matrix
+    #: the grid: its lower-left corner (x0, y0), spacing and cells along x and y
+    grid: tuple[float, float, float, int, int] | None = None
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -109,7 +111,19 @@ class GriddedAverage:
         return self.gather.nnz + self.convolve.nnz + self.interpolate.nnz
 
     def __matmul__(self, values: np.ndarray) -> np.ndarray:
-        return self.interpolate @ (self.convolve @ (self.gather @ values))
+        return self.interpolate @ self.grid_values(values)
+
+    def grid_values(self, values: np.ndarray) -> np.ndarray:
+        """The averages at the grid's nodes (C @ G @ values), which `interpolate` takes to the
+        targets; averages at other targets on the same grid (`retargeted`) reuse them."""
+        return self.convolve @ (self.gather @ values)
+
+    def retargeted(self, targets: np.ndarray) -> GriddedAverage:
+        """The same average at other targets: the same grid, gather and convolution, so that
+        `grid_values` serves both."""
+        if self.grid is None:
+            raise ValueError("this average was not built on a grid that records its geometry")
+        return replace(self, interpolate=_bilinear(targets, *self.grid))
 
     @classmethod
     def build(cls, targets, points, weights, length, box, cells_per_length=4) -> GriddedAverage:
@@ -141,14 +155,19 @@ class GriddedAverage:
         C = sp.csr_matrix((k, (rows, cols)), shape=(len(nodes), n_cells))
         norm = np.asarray(C @ cell_weight).ravel()
         C = sp.diags(np.where(norm > 0, 1.0 / np.where(norm > 0, norm, 1.0), 0.0)) @ C
-        # bilinear interpolation of the node values at the targets
-        tx = np.clip((targets[:, 0] - x0) / h, 0.0, nx - 1e-9)
-        ty = np.clip((targets[:, 1] - y0) / h, 0.0, ny - 1e-9)
-        jx, jy = np.floor(tx).astype(np.int64), np.floor(ty).astype(np.int64)
-        fx, fy = tx - jx, ty - jy
-        corner = lambda a, b: (jy + b) * (nx + 1) + (jx + a)  # noqa: E731
-        rows_t = np.repeat(np.arange(len(targets)), 4)
-        cols_t = np.column_stack([corner(0, 0), corner(1, 0), corner(0, 1), corner(1, 1)]).ravel()
-        vals_t = np.column_stack([(1 - fx) * (1 - fy), fx * (1 - fy), (1 - fx) * fy, fx * fy]).ravel()
-        interpolate = sp.csr_matrix((vals_t, (rows_t, cols_t)), shape=(len(targets), len(nodes)))
-        return cls(gather=gather.tocsr(), convolve=C.tocsr(), interpolate=interpolate)
+        grid = (float(x0), float(y0), float(h), nx, ny)
+        return cls(gather=gather.tocsr(), convolve=C.tocsr(), interpolate=_bilinear(targets, *grid), grid=grid)
+
+
+def _bilinear(targets: np.ndarray, x0: float, y0: float, h: float, nx: int, ny: int) -> sp.csr_matrix:
+    """(n_targets, (nx + 1) (ny + 1)) bilinear interpolation of a grid's node values at targets
+    (those outside the grid take the nearest grid values)."""
+    tx = np.clip((targets[:, 0] - x0) / h, 0.0, nx - 1e-9)
+    ty = np.clip((targets[:, 1] - y0) / h, 0.0, ny - 1e-9)
+    jx, jy = np.floor(tx).astype(np.int64), np.floor(ty).astype(np.int64)
+    fx, fy = tx - jx, ty - jy
+    corner = lambda a, b: (jy + b) * (nx + 1) + (jx + a)  # noqa: E731
+    rows = np.repeat(np.arange(len(targets)), 4)
+    cols = np.column_stack([corner(0, 0), corner(1, 0), corner(0, 1), corner(1, 1)]).ravel()
+    vals = np.column_stack([(1 - fx) * (1 - fy), fx * (1 - fy), (1 - fx) * fy, fx * fy]).ravel()
+    return sp.csr_matrix((vals, (rows, cols)), shape=(len(targets), (nx + 1) * (ny + 1)))

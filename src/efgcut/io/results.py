@@ -8,6 +8,7 @@ whoever runs the case (`efgcut.runner.run_case`, or `CuttingResult.save` from it
 
 from __future__ import annotations
 
+import os
 import time
 from pathlib import Path
 
@@ -62,9 +63,7 @@ def write_run(
         write_csv_atomic(folder / "history.csv", result.history)
     if vtk:
         path("vtk"), path("results.pvd")
-        writer = VtkWriter(folder, result.model)
-        for i, snap in enumerate(result.snapshots):
-            writer.write(i, snap)
+        VtkWriter(folder, result.model).write_all(result.snapshots, workers=min(2, os.cpu_count() or 1))
     if figures:
         with naming(path("forces.png")):
             forces_figure(result, folder / "forces.png")

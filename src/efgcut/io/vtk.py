@@ -4,6 +4,8 @@ points with their damage, and the tool outline), written with meshio as point da
 from __future__ import annotations
 
 import os
+from collections import deque
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
@@ -23,6 +25,10 @@ def _points3(p: np.ndarray) -> np.ndarray:
     return np.column_stack([p, np.zeros(len(p))])
 
 
+#: meshio's compression of the snapshot files: zlib keeps them at about a third of their raw size
+COMPRESSION = "zlib"
+
+
 def _write_vtu(path: Path, mesh: meshio.Mesh) -> None:
     """meshio writes only to a path: a temporary next to the target (never in the system temp
     folder, where a killed run would leave it for good), renamed over it. A run folder's stale
@@ -31,7 +37,7 @@ def _write_vtu(path: Path, mesh: meshio.Mesh) -> None:
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     try:
         with naming(path):
-            meshio.write(tmp, mesh, file_format="vtu", binary=True)
+            meshio.write(tmp, mesh, file_format="vtu", binary=True, compression=COMPRESSION)
             os.replace(tmp, path)
     except BaseException:
         tmp.unlink(missing_ok=True)
@@ -49,12 +55,18 @@ def mode_code(modes: np.ndarray) -> np.ndarray:
 
 
 def _vertices(points: np.ndarray, keep: np.ndarray, data: dict) -> meshio.Mesh:
-    """A mesh of vertex cells at the kept points, with their share of each point-data array."""
+    """A mesh of vertex cells at the kept points, with their share of each point-data array.
+    Fields are written in single precision (7 digits, what a plot shows; half the file and of
+    its compression time), codes as integers; the points' places keep double precision."""
     return meshio.Mesh(
         _points3(points[keep]),
         [("vertex", np.arange(int(keep.sum()))[:, None])],
-        point_data={name: values[keep] for name, values in data.items()},
+        point_data={name: _single(values[keep]) for name, values in data.items()},
     )
+
+
+def _single(values: np.ndarray) -> np.ndarray:
+    return values.astype(np.float32) if np.issubdtype(values.dtype, np.floating) else values
 
 
 class VtkWriter:
@@ -72,6 +84,53 @@ class VtkWriter:
         self.entries: list[tuple[float, int, str]] = []
 
     def write(self, index: int, state) -> None:
+        """Snapshot `index` of state: its files, then the collection with it."""
+        parts = self._meshes(index, state)
+        for rel, mesh in parts:
+            _write_vtu(self.folder / rel, mesh)
+        self._add(state.advance, parts)
+
+    def write_all(self, snapshots, workers: int = 2) -> None:
+        """Every snapshot, its files compressed and written on `workers` threads (zlib releases
+        the GIL, and compression is most of a snapshot's cost: 0.12 of 0.14 s for 34,000 points).
+        The collection is rewritten as each snapshot's files are complete, in order, so that an
+        interrupted write leaves a collection of whole snapshots; at most 2 x workers snapshots
+        wait in memory."""
+        if workers <= 1:
+            for i, state in enumerate(snapshots):
+                self.write(i, state)
+            return
+        pending: deque = deque()
+        with ThreadPoolExecutor(max_workers=workers) as pool:
+            try:
+                for i, state in enumerate(snapshots):
+                    parts = self._meshes(i, state)
+                    files = [pool.submit(_write_vtu, self.folder / rel, mesh) for rel, mesh in parts]
+                    pending.append((state.advance, parts, files))
+                    while len(pending) > 2 * workers or (pending and all(f.done() for f in pending[0][2])):
+                        self._finish(pending.popleft())
+                while pending:
+                    self._finish(pending.popleft())
+            except BaseException:
+                for _, _, files in pending:
+                    for f in files:
+                        f.cancel()
+                raise
+
+    def _finish(self, item) -> None:
+        advance, parts, files = item
+        for f in files:
+            f.result()  # re-raises a failed write (a full disk) here
+        self._add(advance, parts)
+
+    def _add(self, advance: float, parts) -> None:
+        for part, (rel, _) in enumerate(parts):
+            self.entries.append((advance, part, rel))
+        self.write_collection()
+
+    def _meshes(self, index: int, state) -> list[tuple[str, meshio.Mesh]]:
+        """Snapshot `index`'s files (relative paths) and meshes: workpiece nodes, integration
+        points, tool outline."""
         m = self.model
         region = m.region
         modes = state.modes
@@ -95,7 +154,7 @@ class VtkWriter:
                 "stress_xx": sig_nodes[:, 0],
                 "stress_yy": sig_nodes[:, 1],
                 "stress_xy": sig_nodes[:, 2],
-                "damage_mode": mode_code(modes[self._node_ip]).astype(float),
+                "damage_mode": mode_code(modes[self._node_ip]).astype(np.int32),
             },
         )
         sig_ip = stresses(D_ip, strains(m.region, state.u))
@@ -113,8 +172,8 @@ class VtkWriter:
                 "stress_11": s_mat[:, 0],
                 "stress_22": s_mat[:, 1],
                 "stress_12": s_mat[:, 2],
-                "damage_mode": mode_code(modes).astype(float),
-                "failure_flags": modes.astype(float),
+                "damage_mode": mode_code(modes).astype(np.int32),
+                "failure_flags": modes.astype(np.int32),
                 **self._damage_fields(state),
             },
         )
@@ -123,11 +182,8 @@ class VtkWriter:
             _points3(outline),
             [("line", np.column_stack([np.arange(len(outline) - 1), np.arange(1, len(outline))]))],
         )
-        for part, (name, mesh) in enumerate((("workpiece", work), ("points", ips), ("tool", tool))):
-            rel = f"vtk/{name}_{index:04d}.vtu"
-            _write_vtu(self.folder / rel, mesh)
-            self.entries.append((state.advance, part, rel))
-        self.write_collection()
+        parts = (("workpiece", work), ("points", ips), ("tool", tool))
+        return [(f"vtk/{name}_{index:04d}.vtu", mesh) for name, mesh in parts]
 
     def _damage_fields(self, state) -> dict:
         """The failure model's damage variables (0..1) per mode at every integration point (the

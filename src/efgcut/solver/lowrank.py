@@ -180,10 +180,10 @@ def _rows_times(M: sp.csr_matrix, X: np.ndarray, cols: np.ndarray | None = None)
 
 
 def _columns_times(X: np.ndarray, cols: np.ndarray, w: np.ndarray) -> np.ndarray:
-    """X[:, cols] @ w without copying the columns out."""
-    full = np.zeros(X.shape[1])
-    np.add.at(full, cols, w)
-    return X @ full
+    """X[:, cols] @ w. X is F-ordered, so each column is contiguous and copying the few active
+    ones out costs less than a product with all of X's columns (the candidate contact rows of
+    the whole cut, most of them inactive at any one iteration)."""
+    return X[:, cols] @ w
 
 
 def eigen_terms(

@@ -19,7 +19,15 @@ stiffness changed, and whether the chip is complete; it never looks inside the s
 from .base import FailureModel
 from .closure import CLOSURE_BAND, MAX_FLIPS, ClosureState, CrackClosure
 from .factory import build_failure
-from .instant import AveragedStress, InstantFailure, LocalStress, StressSampler, classified_modes, instant_failure
+from .instant import (
+    AveragedStress,
+    InstantFailure,
+    LocalStress,
+    StrainField,
+    StressSampler,
+    classified_modes,
+    instant_failure,
+)
 from .progressive import FULLY_DAMAGED, ProgressiveFailure, build_progressive, mode_strength_modulus
 from .state import (
     MODE_COLUMNS,
@@ -56,6 +64,7 @@ __all__ = [
     "ProgressiveFailure",
     "ProgressiveState",
     "StiffnessChange",
+    "StrainField",
     "StressSampler",
     "build_cutting_zone",
     "build_failure",

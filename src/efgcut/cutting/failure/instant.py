@@ -22,6 +22,7 @@ Which stress the criteria read is a strategy, the *sampler*:
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from functools import cached_property
 from typing import Protocol
 
 import numpy as np
@@ -50,16 +51,38 @@ from .zone import CuttingZone
 DEFAULT_CRITERION = Criterion()
 
 
+class StrainField:
+    """One displacement field u as a failure check reads it: its strains at the integration
+    points, and whatever a sampler derives from them (`derived`), each computed once. A check
+    reads the strains up to three times (the cutting plane, the integration points, the crack
+    closure); the averaged sampler's plane and point values share one pass over its grid."""
+
+    def __init__(self, region: Region, u: np.ndarray):
+        self.region, self.u = region, u
+        self._derived: dict = {}
+
+    @cached_property
+    def strains(self) -> np.ndarray:
+        """(n_ip, 3) engineering strains of u."""
+        return strains(self.region, self.u)
+
+    def derived(self, key, compute):
+        """compute() the first time key is asked for, the stored value after that."""
+        if key not in self._derived:
+            self._derived[key] = compute()
+        return self._derived[key]
+
+
 class StressSampler(Protocol):
-    """Which stresses the instant model's criteria read (x-y axes)."""
+    """Which stresses the instant model's criteria read (x-y axes), of a `StrainField`."""
 
     name: str
 
-    def plane_stress(self, u: np.ndarray) -> np.ndarray:
+    def plane_stress(self, field: StrainField) -> np.ndarray:
         """(n_plane, 3) at the cutting-plane points, for the primary criterion."""
         ...
 
-    def point_stress(self, u: np.ndarray, stiffness: np.ndarray) -> np.ndarray:
+    def point_stress(self, field: StrainField, stiffness: np.ndarray) -> np.ndarray:
         """(n_ip, 3) at the integration points, for the secondary criterion; stiffness: (n_ip, 3, 3)
         that of the state being checked."""
         ...
@@ -79,11 +102,11 @@ class LocalStress:
     D_intact: np.ndarray
     name: str = "seed"
 
-    def plane_stress(self, u: np.ndarray) -> np.ndarray:
-        return (self.D_intact @ (self.zone.plane_strain @ u).reshape(-1, 3).T).T
+    def plane_stress(self, field: StrainField) -> np.ndarray:
+        return (self.D_intact @ (self.zone.plane_strain @ field.u).reshape(-1, 3).T).T
 
-    def point_stress(self, u: np.ndarray, stiffness: np.ndarray) -> np.ndarray:
-        return stresses(stiffness, strains(self.region, u))
+    def point_stress(self, field: StrainField, stiffness: np.ndarray) -> np.ndarray:
+        return stresses(stiffness, field.strains)
 
     def rebuilt(self, region: Region) -> LocalStress:
         return replace(self, region=region)
@@ -115,20 +138,24 @@ class AveragedStress:
             min(inside[:, 1].max() + reach, ip[:, 1].max()),
         )
         points = GriddedAverage.build(inside, ip, w, length, box)
-        plane = GriddedAverage.build(zone.plane_points, ip, w, length, box)
+        plane = points.retargeted(zone.plane_points)
         return cls(region, zone, D_intact, length, points, plane)
 
-    def _effective(self, u: np.ndarray) -> np.ndarray:
+    def _effective(self, field: StrainField) -> np.ndarray:
         """(n_ip, 3) stresses of the intact material at the current strains."""
-        return stresses(self.D_intact, strains(self.region, u))
+        return field.derived((id(self), "effective"), lambda: stresses(self.D_intact, field.strains))
 
-    def plane_stress(self, u: np.ndarray) -> np.ndarray:
-        return self.plane @ self._effective(u)
+    def _grid(self, field: StrainField) -> np.ndarray:
+        """The effective stresses averaged on the grid that the plane's and the points' averages
+        share (`build` gives both the same box and length)."""
+        return field.derived((id(self), "grid"), lambda: self.points.grid_values(self._effective(field)))
 
-    def point_stress(self, u: np.ndarray, stiffness: np.ndarray) -> np.ndarray:
-        sigma = self._effective(u)
-        out = sigma.copy()
-        out[self.zone.chip_zone] = self.points @ sigma
+    def plane_stress(self, field: StrainField) -> np.ndarray:
+        return self.plane.interpolate @ self._grid(field)
+
+    def point_stress(self, field: StrainField, stiffness: np.ndarray) -> np.ndarray:
+        out = self._effective(field).copy()
+        out[self.zone.chip_zone] = self.points.interpolate @ self._grid(field)
         return out
 
     def rebuilt(self, region: Region) -> AveragedStress:
@@ -188,8 +215,9 @@ class InstantFailure:
         plane_failed = state.plane_failed.copy()
         onset = state.onset
         zone = self.zone
+        field = StrainField(self.region, u)
         # primary criterion (eq. 21) at the cutting-plane points ahead of the tip
-        fp = primary_index(self.sampler.plane_stress(u), self.normal_strength, self.shear_strength)
+        fp = primary_index(self.sampler.plane_stress(field), self.normal_strength, self.shear_strength)
         ahead = zone.plane_points[:, 0] > zone.x_tip + advance - 1e-12
         newly = ahead & ~plane_failed & (fp >= 1.0)
         if newly.any():
@@ -201,7 +229,7 @@ class InstantFailure:
         if onset:
             # secondary criterion (eq. 22) in material axes at every integration point (the local
             # sampler with the stiffness of the state being checked, separation included)
-            sig = self.sampler.point_stress(u, self.stiffness_table[self._table_rows(modes, state.closure)])
+            sig = self.sampler.point_stress(field, self.stiffness_table[self._table_rows(modes, state.closure)])
             found, index = self._secondary(self.material.to_material_axes(sig))
             if state.chips.removed is not None:
                 # what has left with a chip no longer fails, nor sets the scale of the events
@@ -212,7 +240,7 @@ class InstantFailure:
         modes = state.chips.frozen(state.modes, modes)
         closure = None
         if self.closure is not None:
-            eps = strains(self.region, u)
+            eps = field.strains
             removed = state.chips.removed
             held = self.closure.held_strains(eps, state.closure)
             families = (crack_families(state.modes), crack_families(modes))
