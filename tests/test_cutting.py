@@ -153,7 +153,8 @@ def test_a_failed_newton_converges_again_through_a_softer_stick(monkeypatch, coa
     plain = eq.solve(state, state.u, target)
     original, sticks = Equilibrium._newton, []
 
-    def cycling_once(self, base, u0, advance):
+    def cycling_once(self, base, u0, advance, directional=False):
+        assert not directional  # the directional search is the last resort, not needed here
         sticks.append(self.model.contact_law.alpha_t)
         if len(sticks) == 1:
             raise NewtonFailure("stick and slip cycling")
@@ -170,20 +171,54 @@ def test_a_failed_newton_converges_again_through_a_softer_stick(monkeypatch, coa
     assert got.response.force.sum(axis=0) == pytest.approx(plain.response.force.sum(axis=0), rel=1e-6)
 
 
-@pytest.mark.parametrize("friction, tries", [(0.0, ["first"]), (0.5, ["first", "second"])])
+@pytest.mark.parametrize(
+    "friction, tries",
+    [(0.0, [("first", False), ("second", True)]), (0.5, [("first", False), ("second", False), ("third", True)])],
+)
 def test_a_newton_failure_without_friction_or_through_the_softer_stick_is_the_first_one(monkeypatch, friction, tries):
+    """Newton, then (with friction) the softer stick, then the directional line search: if none
+    converges, the failure reported is the first."""
     model = build_model(make_case(**COARSE, friction=friction))
     stepper = _loaded_state(model)
-    state, failures, seen = stepper.state, iter(["first", "second"]), []
+    state, failures, seen = stepper.state, iter(["first", "second", "third"]), []
 
-    def fails(self, base, u0, advance):
-        seen.append(next(failures))
-        raise NewtonFailure(seen[-1])
+    def fails(self, base, u0, advance, directional=False):
+        seen.append((next(failures), directional))
+        raise NewtonFailure(seen[-1][0])
 
     monkeypatch.setattr(Equilibrium, "_newton", fails)
     with pytest.raises(NewtonFailure, match="^first$"):
         stepper.eq.solve(state, state.u, state.advance + model.case.increment_mm)
     assert seen == tries and stepper.counters.stick_continuations == 0
+    assert stepper.counters.directional_rescues == 0
+
+
+def test_the_directional_line_search_rescues_a_solve_only_where_the_others_fail(monkeypatch, coarse_model):
+    """The least-|r| line search first (where it converges, the path is the one the paper's grid
+    was measured with); a solve that fails with it and with the softer stick is tried again from
+    the same start with the directional search."""
+    stepper = _loaded_state(coarse_model)
+    state = stepper.state
+    target = state.advance + coarse_model.case.increment_mm
+    original, calls = Equilibrium._newton, []
+
+    def least_residual_cycles(self, base, u0, advance, directional=False):
+        calls.append(directional)
+        if not directional:
+            raise NewtonFailure("cycling")
+        assert np.array_equal(u0, state.u)  # from the solve's own start
+        return original(self, base, u0, advance, directional=True)
+
+    monkeypatch.setattr(Equilibrium, "_newton", least_residual_cycles)
+    got = stepper.eq.solve(state, state.u, target)
+    assert calls == [False, False, True]  # plain, softer stick, directional
+    assert stepper.counters.directional_rescues == 1
+    assert got.relative_residual <= coarse_model.case.newton_rtol
+    monkeypatch.undo()
+    calls.clear()
+    plain = stepper.eq.solve(state, state.u, target)
+    assert stepper.counters.directional_rescues == 1  # a solve that converges plainly is not rescued
+    assert np.abs(got.u - plain.u).max() <= 1e-6 * np.abs(plain.u).max()
 
 
 def test_the_experiments_edge_at_theta_75_forms_its_first_chip():

@@ -67,6 +67,7 @@ class Counters:
     damage_updates: int = 0  # failure checks absorbed as low-rank updates (no factorisation)
     stick_continuations: int = 0  # failed solves that converged through a softer stick
     directional_line_searches: int = 0  # Newton steps taken where du . r vanishes (|r| found no descent)
+    directional_rescues: int = 0  # solves that converged only with the directional line search
     times: dict = field(
         default_factory=lambda: {
             "factorization": 0.0,
@@ -349,8 +350,27 @@ class Equilibrium:
     def solve(self, base, u0: np.ndarray, advance: float) -> NewtonResult:
         """Full Newton from u0 to a relative residual below case.newton_rtol (at least one
         iteration); if that fails and the contact has friction, again from the solution with a
-        softer stick (STICK_CONTINUATION): the result solves the same equations either way. Raises
-        the first NewtonFailure if neither gets there."""
+        softer stick (STICK_CONTINUATION): the result solves the same equations either way; if
+        that fails too, Newton again from u0 with the directional line search (`_line_search`).
+        Raises the first NewtonFailure if none gets there.
+
+        The directional search is the last resort, not the first: where the least-|r| trial lets
+        Newton converge, it converges to the equilibrium the paper's grid was measured with, and
+        taking the directional step there instead changed the path (measured: rake 10, theta 90,
+        default settings, no convergence at 24.5 um before the first chip; with the search as the
+        last resort it forms its chip as before)."""
+        try:
+            return self._rescued(base, u0, advance)
+        except NewtonFailure as why:
+            try:
+                result = self._newton(base, u0, advance, directional=True)
+            except NewtonFailure:
+                raise why from None
+            self.counters.directional_rescues += 1
+            return result
+
+    def _rescued(self, base, u0: np.ndarray, advance: float) -> NewtonResult:
+        """Newton, then the softer stick's continuation (`solve`), with the least-|r| line search."""
         try:
             return self._newton(base, u0, advance)
         except NewtonFailure as why:
@@ -374,9 +394,10 @@ class Equilibrium:
             self.counters.stick_continuations += 1
             return replace(result, iterations=start.iterations + result.iterations)
 
-    def _newton(self, base, u0: np.ndarray, advance: float) -> NewtonResult:
+    def _newton(self, base, u0: np.ndarray, advance: float, directional: bool = False) -> NewtonResult:
         """Full Newton from u0 to a relative residual below case.newton_rtol (at least one
-        iteration); raises NewtonFailure if it does not get there."""
+        iteration); raises NewtonFailure if it does not get there. directional: the line search
+        may take the directional step (`_line_search`)."""
         m, case = self.model, self.model.case
         u = u0.copy()
         floor = max(1e-9 * m.contact_law.alpha_n * m.workpiece.h_fine, self.force_scale)
@@ -398,20 +419,23 @@ class Equilibrium:
             du = self.tangent.correction(res.r, res.response)
             self.counters.times["solve"] += time.perf_counter() - t
             self.counters.newton_iterations += 1
-            u, res = self._line_search(u, du, res, base, advance)
+            u, res = self._line_search(u, du, res, base, advance, directional=directional)
         raise AssertionError("unreachable")
 
-    def _line_search(self, u, du, res: Residual, base, advance, max_halvings: int = 12) -> tuple[np.ndarray, Residual]:
+    def _line_search(
+        self, u, du, res: Residual, base, advance, max_halvings: int = 12, directional: bool = True
+    ) -> tuple[np.ndarray, Residual]:
         """Backtrack along du while the residual does not fall: stick/slip switches can make a
         full Newton step overshoot and cycle. Cheap: a residual costs one matvec and a contact
         query. Down to 1/4096 of the step: with a heavily damaged chip in contact the residual
         can still grow at 1/32 of the Newton step, and Newton then creeps and the stepper cuts
         back (measured: docs/benchmarks.md, "Cutting core").
 
-        If no step length lowers |r|, the step goes to where the residual is orthogonal to du
-        (`_directional_root`). |r| is no merit function of a contact residual: where contact
-        points open and close within the step, the Newton direction need not lower it at any
-        length, and the least bad trial taken instead lets Newton cycle through the same contact
+        If no step length lowers |r|, the least bad trial is taken, or with `directional` the
+        step goes to where the residual is orthogonal to du (`_directional_root`; `solve` asks
+        for it only where the rest has failed). |r| is no merit function of a contact residual:
+        where contact points open and close within the step, the Newton direction need not lower
+        it at any length, and the least bad trial can let Newton cycle through the same contact
         states (measured at theta 90 under a 0.05 mm edge: docs/model.md, sec. 6). Where the
         residual is the gradient of an energy (a symmetric stiffness, frictionless or sticking
         contact), du . r(u + s du) is the energy's slope along du, and its root is the energy's
@@ -430,7 +454,7 @@ class Equilibrium:
             if best is None or n < best[0]:
                 best = (n, trial, res_s)
             s *= 0.5
-        step = self._directional_root(u, du, res, full, base, advance)
+        step = self._directional_root(u, du, res, full, base, advance) if directional else None
         if step is None:
             return best[1], best[2]
         self.counters.directional_line_searches += 1

@@ -478,7 +478,14 @@ RUN_BLOCK: tuple[tuple[str, str, str], ...] = (
     (
         "n_directional_line_searches",
         "-",
-        "Newton steps where no step length lowered the residual's norm, taken to where du . r vanishes",
+        "Newton steps where no step length lowered the residual's norm, taken to where du . r vanishes "
+        "(in the solves of n_directional_rescues only)",
+    ),
+    (
+        "n_directional_rescues",
+        "-",
+        "Newton solves that failed with the least-residual line search and with a softer stick, and "
+        "converged with the directional one",
     ),
     ("n_factorizations", "-", "numeric factorisations of the tangent"),
     ("n_back_substitutions", "-", "solves with a factorisation"),
@@ -511,6 +518,7 @@ def summary(result: SimulationResult, wall_time_s: float) -> dict:
         "n_cutbacks": c.cutbacks,
         "n_stick_continuations": c.stick_continuations,
         "n_directional_line_searches": c.directional_line_searches,
+        "n_directional_rescues": c.directional_rescues,
         "n_factorizations": c.factorizations,
         "n_back_substitutions": c.back_substitutions,
         "n_failure_loops": c.failure_loops,
