@@ -171,54 +171,65 @@ def test_a_failed_newton_converges_again_through_a_softer_stick(monkeypatch, coa
     assert got.response.force.sum(axis=0) == pytest.approx(plain.response.force.sum(axis=0), rel=1e-6)
 
 
-@pytest.mark.parametrize(
-    "friction, tries",
-    [(0.0, [("first", False), ("second", True)]), (0.5, [("first", False), ("second", False), ("third", True)])],
-)
+@pytest.mark.parametrize("friction, tries", [(0.0, ["first"]), (0.5, ["first", "second"])])
 def test_a_newton_failure_without_friction_or_through_the_softer_stick_is_the_first_one(monkeypatch, friction, tries):
-    """Newton, then (with friction) the softer stick, then the directional line search: if none
-    converges, the failure reported is the first."""
     model = build_model(make_case(**COARSE, friction=friction))
     stepper = _loaded_state(model)
-    state, failures, seen = stepper.state, iter(["first", "second", "third"]), []
+    state, failures, seen = stepper.state, iter(["first", "second"]), []
 
     def fails(self, base, u0, advance, directional=False):
-        seen.append((next(failures), directional))
-        raise NewtonFailure(seen[-1][0])
+        assert not directional  # the least-|r| line search unless the stepper retries
+        seen.append(next(failures))
+        raise NewtonFailure(seen[-1])
 
     monkeypatch.setattr(Equilibrium, "_newton", fails)
     with pytest.raises(NewtonFailure, match="^first$"):
         stepper.eq.solve(state, state.u, state.advance + model.case.increment_mm)
     assert seen == tries and stepper.counters.stick_continuations == 0
-    assert stepper.counters.directional_rescues == 0
 
 
-def test_the_directional_line_search_rescues_a_solve_only_where_the_others_fail(monkeypatch, coarse_model):
-    """The least-|r| line search first (where it converges, the path is the one the paper's grid
-    was measured with); a solve that fails with it and with the softer stick is tried again from
-    the same start with the directional search."""
-    stepper = _loaded_state(coarse_model)
-    state = stepper.state
-    target = state.advance + coarse_model.case.increment_mm
+def _cycling_unless_directional(monkeypatch, directional_converges: bool) -> list:
+    """Newton fails with the least-|r| line search; with the directional one it is the real one
+    (or fails too). Returns the list of the directional flags of the calls."""
     original, calls = Equilibrium._newton, []
 
-    def least_residual_cycles(self, base, u0, advance, directional=False):
+    def newton(self, base, u0, advance, directional=False):
         calls.append(directional)
-        if not directional:
+        if not directional or not directional_converges:
             raise NewtonFailure("cycling")
-        assert np.array_equal(u0, state.u)  # from the solve's own start
         return original(self, base, u0, advance, directional=True)
 
-    monkeypatch.setattr(Equilibrium, "_newton", least_residual_cycles)
-    got = stepper.eq.solve(state, state.u, target)
-    assert calls == [False, False, True]  # plain, softer stick, directional
-    assert stepper.counters.directional_rescues == 1
-    assert got.relative_residual <= coarse_model.case.newton_rtol
-    monkeypatch.undo()
-    calls.clear()
-    plain = stepper.eq.solve(state, state.u, target)
-    assert stepper.counters.directional_rescues == 1  # a solve that converges plainly is not rescued
-    assert np.abs(got.u - plain.u).max() <= 1e-6 * np.abs(plain.u).max()
+    monkeypatch.setattr(Equilibrium, "_newton", newton)
+    return calls
+
+
+def test_an_increment_that_fails_down_to_its_smallest_step_is_retried_with_the_directional_search(monkeypatch):
+    """The directional line search is the stepper's last resort: the increment is first cut back
+    as before (so that a run that converged before is unchanged), and only once the cutbacks are
+    exhausted retried at the same step with it; the next increment goes back to the least-|r|
+    search."""
+    model = build_model(make_case(**COARSE, max_cutbacks=2))
+    stepper = _loaded_state(model)
+    before = stepper.state.advance
+    calls = _cycling_unless_directional(monkeypatch, directional_converges=True)
+    for _ in range(3):  # the increment and two cutbacks fail, the third failure exhausts them
+        assert stepper.step() and stepper.state.advance == before
+    assert not any(calls)
+    assert stepper.step() and stepper.state.advance > before
+    assert calls[-1] is True and stepper.counters.directional_rescues == 1 and stepper.counters.cutbacks == 3
+    assert stepper.eq.directional is False
+    # at the step the cutbacks reached (two halvings)
+    assert stepper.state.advance == pytest.approx(before + model.case.increment_mm / 4)
+
+
+def test_an_increment_the_directional_search_cannot_save_reports_the_first_failure(monkeypatch):
+    model = build_model(make_case(**COARSE, max_cutbacks=1))
+    stepper = _loaded_state(model)
+    calls = _cycling_unless_directional(monkeypatch, directional_converges=False)
+    with pytest.raises(ConvergenceError, match="cycling"):
+        while stepper.step():
+            pass
+    assert True in calls and stepper.counters.directional_rescues == 0
 
 
 def test_the_experiments_edge_at_theta_75_forms_its_first_chip():

@@ -67,7 +67,7 @@ class Counters:
     damage_updates: int = 0  # failure checks absorbed as low-rank updates (no factorisation)
     stick_continuations: int = 0  # failed solves that converged through a softer stick
     directional_line_searches: int = 0  # Newton steps taken where du . r vanishes (|r| found no descent)
-    directional_rescues: int = 0  # solves that converged only with the directional line search
+    directional_rescues: int = 0  # increments that failed down to the smallest step, then converged with it
     times: dict = field(
         default_factory=lambda: {
             "factorization": 0.0,
@@ -306,19 +306,30 @@ class Equilibrium:
         counters: Counters,
         force_scale: float = 0.0,
         prestress: np.ndarray | None = None,
+        directional: bool = False,
     ):
         """force_scale (N/mm): the smallest force the residual is measured against. 0 before the
         first chip, where the contact force is that scale; after a chip's removal the workpiece
         can be free of the tool, and then only the forces it carried give the residual a scale.
         prestress (n_dof,): the internal force of the continuous closure law's stress offsets
-        (`prestress_force`), None without them: the internal force is K u + prestress."""
+        (`prestress_force`), None without them: the internal force is K u + prestress.
+        directional: Newton's line search may take the directional step (`_line_search`); the
+        stepper asks for it only to retry an increment that failed down to its smallest step."""
         self.model, self.K, self.tangent, self.counters = model, stiffness, tangent, counters
-        self.force_scale, self.prestress = force_scale, prestress
+        self.force_scale, self.prestress, self.directional = force_scale, prestress, directional
+
+    def with_directional(self, directional: bool) -> Equilibrium:
+        """This equilibrium with the directional line search allowed or not."""
+        return Equilibrium(
+            self.model, self.K, self.tangent, self.counters, self.force_scale, self.prestress, directional
+        )
 
     def on(self, model: CuttingModel) -> Equilibrium:
         """This equilibrium for a model that differs only in what the contact points meet (the
         same stiffness, tangent and contact rows: a chip wedged on the rake face added)."""
-        return Equilibrium(model, self.K, self.tangent, self.counters, self.force_scale, self.prestress)
+        return Equilibrium(
+            model, self.K, self.tangent, self.counters, self.force_scale, self.prestress, self.directional
+        )
 
     def damaged(
         self,
@@ -330,7 +341,7 @@ class Equilibrium:
         """This equilibrium with the stiffness changed by `change` (None: the same stiffness) and
         the given prestress."""
         tangent = self.tangent if change is None else self.tangent.damaged(stiffness, change, base_tangent)
-        return Equilibrium(self.model, stiffness, tangent, self.counters, self.force_scale, prestress)
+        return Equilibrium(self.model, stiffness, tangent, self.counters, self.force_scale, prestress, self.directional)
 
     def residual(self, u: np.ndarray, base, advance: float) -> Residual:
         """r(u) at tool advance `advance`, friction measured from the converged state `base`."""
@@ -350,29 +361,11 @@ class Equilibrium:
     def solve(self, base, u0: np.ndarray, advance: float) -> NewtonResult:
         """Full Newton from u0 to a relative residual below case.newton_rtol (at least one
         iteration); if that fails and the contact has friction, again from the solution with a
-        softer stick (STICK_CONTINUATION): the result solves the same equations either way; if
-        that fails too, Newton again from u0 with the directional line search (`_line_search`).
-        Raises the first NewtonFailure if none gets there.
-
-        The directional search is the last resort, not the first: where the least-|r| trial lets
-        Newton converge, it converges to the equilibrium the paper's grid was measured with, and
-        taking the directional step there instead changed the path (measured: rake 10, theta 90,
-        default settings, no convergence at 24.5 um before the first chip; with the search as the
-        last resort it forms its chip as before)."""
+        softer stick (STICK_CONTINUATION): the result solves the same equations either way. Raises
+        the first NewtonFailure if neither gets there. With `directional` the line search may take
+        the directional step (`_line_search`; the stepper's last resort for an increment)."""
         try:
-            return self._rescued(base, u0, advance)
-        except NewtonFailure as why:
-            try:
-                result = self._newton(base, u0, advance, directional=True)
-            except NewtonFailure:
-                raise why from None
-            self.counters.directional_rescues += 1
-            return result
-
-    def _rescued(self, base, u0: np.ndarray, advance: float) -> NewtonResult:
-        """Newton, then the softer stick's continuation (`solve`), with the least-|r| line search."""
-        try:
-            return self._newton(base, u0, advance)
+            return self._newton(base, u0, advance, directional=self.directional)
         except NewtonFailure as why:
             law = self.model.contact_law
             if law.mu <= 0.0 or law.alpha_t <= 0.0:
@@ -385,10 +378,11 @@ class Equilibrium:
                 self.counters,
                 self.force_scale,
                 self.prestress,
+                self.directional,
             )
             try:
-                start = eased._newton(base, u0, advance)
-                result = self._newton(base, start.u, advance)
+                start = eased._newton(base, u0, advance, directional=self.directional)
+                result = self._newton(base, start.u, advance, directional=self.directional)
             except NewtonFailure:
                 raise why from None
             self.counters.stick_continuations += 1
@@ -432,11 +426,12 @@ class Equilibrium:
         back (measured: docs/benchmarks.md, "Cutting core").
 
         If no step length lowers |r|, the least bad trial is taken, or with `directional` the
-        step goes to where the residual is orthogonal to du (`_directional_root`; `solve` asks
-        for it only where the rest has failed). |r| is no merit function of a contact residual:
-        where contact points open and close within the step, the Newton direction need not lower
-        it at any length, and the least bad trial can let Newton cycle through the same contact
-        states (measured at theta 90 under a 0.05 mm edge: docs/model.md, sec. 6). Where the
+        step goes to where the residual is orthogonal to du (`_directional_root`; the stepper asks
+        for it only where an increment has failed down to its smallest step). |r| is no merit
+        function of a contact residual: where contact points open and close within the step, the
+        Newton direction need not lower it at any length, and the least bad trial can let Newton
+        cycle through the same contact states (measured at theta 90 under a 0.05 mm edge:
+        docs/model.md, sec. 6). Where the
         residual is the gradient of an energy (a symmetric stiffness, frictionless or sticking
         contact), du . r(u + s du) is the energy's slope along du, and its root is the energy's
         minimum on that line, which a Newton direction descends to."""

@@ -479,13 +479,13 @@ RUN_BLOCK: tuple[tuple[str, str, str], ...] = (
         "n_directional_line_searches",
         "-",
         "Newton steps where no step length lowered the residual's norm, taken to where du . r vanishes "
-        "(in the solves of n_directional_rescues only)",
+        "(in the retries of n_directional_rescues only)",
     ),
     (
         "n_directional_rescues",
         "-",
-        "Newton solves that failed with the least-residual line search and with a softer stick, and "
-        "converged with the directional one",
+        "increments that failed down to the smallest step (max_cutbacks, min_increment_mm) and converged "
+        "when retried with the directional line search",
     ),
     ("n_factorizations", "-", "numeric factorisations of the tangent"),
     ("n_back_substitutions", "-", "solves with a factorisation"),

@@ -20,7 +20,7 @@ from __future__ import annotations
 import enum
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -301,6 +301,9 @@ class Stepper:
         strategy, self.patterns = initial_tangent(self.tangent, model, self.K, self.counters)
         self.eq = Equilibrium(model, self.K, strategy, self.counters)
         self.cutback = Cutback(case)
+        # the failure of an increment that failed down to its smallest step, while it is retried
+        # with the directional line search (`_cut_back`)
+        self.rescuing: NewtonFailure | None = None
         self.chips = ChipTally(case.chips_wanted)
         self.history: list[dict] = []
         self.snapshots = [self.state]
@@ -371,8 +374,9 @@ class Stepper:
         if reason is not None:
             return self._end(reason)
         target = self._target()
+        eq = self.eq if self.rescuing is None else self.eq.with_directional(True)
         try:
-            inc = solve_increment(self.model, self.state, self.eq, self.K, target, self.counters)
+            inc = solve_increment(self.model, self.state, eq, self.K, target, self.counters)
         except NewtonFailure as why:
             return self._cut_back(target, why)
         except SolverError as err:
@@ -384,6 +388,11 @@ class Stepper:
                 f"the tangent could not be factorised at tool advance {target:.6g} mm after chip "
                 f"{len(self.chips.records)} ({err})",
             )
+        if self.rescuing is not None:
+            self.rescuing = None
+            self.counters.directional_rescues += 1
+            # the next increment starts with the least-|r| search again
+            inc = replace(inc, equilibrium=inc.equilibrium.with_directional(False))
         self.cutback.succeeded()
         self.counters.increments += 1
         self._commit(inc)
@@ -418,11 +427,26 @@ class Stepper:
         return self._remove(gone)
 
     def _cut_back(self, target: float, why: NewtonFailure) -> bool:
+        """A failed increment: halved, or once that is exhausted retried at the same step with the
+        directional line search (`Equilibrium._line_search`), or the end. The directional search
+        is the last resort: where the least-|r| trial lets an increment converge, it converges to
+        the equilibrium the paper's grid was measured with, and taking the directional step at
+        every failed backtracking changed converging paths (measured: rake 10, theta 90, default
+        settings, no convergence at 24.5 um before the first chip; docs/model.md, sec. 6)."""
+        if self.rescuing is not None:
+            why, self.rescuing = self.rescuing, None  # the first failure says what went wrong
+            self.emit(f"# the directional line search did not converge at advance {target:.6f} mm either")
+            return self._give_up(target, why)
         self.counters.cutbacks += 1
         self.emit(self.cutback.failed(target, why))
         if not self.cutback.exhausted:
             self.cutback.halve()
             return True
+        self.rescuing = why
+        self.emit(f"# retrying advance {target:.6f} mm with the directional line search")
+        return True
+
+    def _give_up(self, target: float, why: NewtonFailure) -> bool:
         message = self.cutback.message(target, why)
         if not self.chips.records:
             raise ConvergenceError(message) from None
