@@ -385,6 +385,35 @@ def test_a_factorisation_that_fails_after_a_chip_ends_the_cut_with_its_results(m
     assert r.cutting_force > 0 and r.history
 
 
+@pytest.mark.parametrize("directional_converges", [True, False])
+def test_the_workpiece_a_chip_left_is_re_equilibrated_with_the_directional_search_where_the_plain_one_fails(
+    two_chips, monkeypatch, directional_converges
+):
+    """After a removal there is no smaller step to cut back to: a re-equilibration that fails with
+    the least-|r| line search is tried again with the directional one, and only if that fails
+    too does the cut end (with the first failure)."""
+    import efgcut.cutting.chips as chips_module
+    from efgcut.cutting.equilibrium import NewtonFailure
+
+    real, seen = chips_module.solve_increment, []
+
+    def cycling_without_the_directional_search(model, base, eq, *args, **kwargs):
+        seen.append(eq.directional)
+        if not eq.directional or not directional_converges:
+            raise NewtonFailure("cycling (test)" if not eq.directional else "the directional search too")
+        return real(model, base, eq, *args, **kwargs)
+
+    monkeypatch.setattr(chips_module, "solve_increment", cycling_without_the_directional_search)
+    r = simulate(build_model(make_case(nodes=1200, fibre_angle_deg=45.0, chips=2)))
+    assert seen[:2] == [False, True]
+    if directional_converges:
+        assert r.stop_reason == "chips" and len(r.chips) == 2 and r.counters.directional_rescues == 1
+        assert [c.advance_mm for c in r.chips] == pytest.approx([c.advance_mm for c in two_chips.chips], rel=1e-6)
+    else:
+        assert r.stop_reason == "no_convergence" and len(r.chips) == 1
+        assert "cycling (test)" in r.stop_message and r.counters.directional_rescues == 0
+
+
 def test_the_stagnation_height_is_the_minimum_cutting_thickness_unless_given():
     # Son, Lim and Ahn (2005): h = r (1 - cos(pi/4 - beta/2)), beta = atan(mu)
     for mu in (0.0, 0.5, 1.0):

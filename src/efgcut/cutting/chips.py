@@ -533,7 +533,7 @@ def cut_chip(
         # like a solve that does not converge, it ends the cut with what has converged
         strategy = initial_tangent(tangent, new, removal.stiffness, counters, patterns)[0]
         eq = Equilibrium(new, removal.stiffness, strategy, counters, force_scale, prestress_force(new, removal.damage))
-        inc = solve_increment(new, base, eq, removal.stiffness, state.advance, counters)
+        inc = _re_equilibrated(new, base, eq, removal.stiffness, state.advance, counters)
     except (NewtonFailure, SolverError) as why:
         return ChipCut(removal, None, why)
     if new.case.detached_chip != "wedged":
@@ -550,6 +550,21 @@ def cut_chip(
     held = replace(new, segment=segment)
     inc = replace(inc, equilibrium=inc.equilibrium.on(held))
     return ChipCut(replace(removal, model=held), inc, wedge=wedge)
+
+
+def _re_equilibrated(model, base, eq: Equilibrium, K, advance: float, counters: Counters) -> Increment:
+    """The workpiece without the chip in equilibrium at the same advance: with the least-|r| line
+    search, and if that fails with the directional one, the stepper's last resort for an
+    increment too (there is no smaller step to cut back to here). Raises the first failure."""
+    try:
+        return solve_increment(model, base, eq, K, advance, counters)
+    except NewtonFailure as why:
+        try:
+            inc = solve_increment(model, base, eq.with_directional(True), K, advance, counters)
+        except NewtonFailure:
+            raise why from None
+    counters.directional_rescues += 1
+    return replace(inc, equilibrium=inc.equilibrium.with_directional(False))
 
 
 def _segment_of(model: CuttingModel, positions: np.ndarray, first_new: int, advance: float):
