@@ -519,7 +519,7 @@ def test_where_no_step_length_lowers_the_residual_the_step_goes_to_the_energy_mi
     norm0 = np.linalg.norm(res0.r)
     # every trial length of the backtracking raises |r|
     assert all(np.linalg.norm(line.residual(0.5**j * du, None, 0.0).r) > norm0 for j in range(13))
-    got, res = Equilibrium._line_search(line, u, du, res0, None, 0.0)
+    got, res = Equilibrium._line_search(line, u, du, res0, None, 0.0, directional=True)
     s = got[0] / du[0]
     assert got == pytest.approx(s * du, rel=1e-12)
     # the exact minimum of the energy along du (it is quadratic once the point has closed)
@@ -532,12 +532,23 @@ def test_where_no_step_length_lowers_the_residual_the_step_goes_to_the_energy_mi
     assert line.counters.directional_line_searches == 1
 
 
+def test_without_the_directional_search_the_least_residual_trial_is_taken():
+    u = np.zeros(2)
+    du = np.linalg.solve(_PenaltyOnALine.A, _PenaltyOnALine.b)
+    line = _PenaltyOnALine(c=1e-6 * du[0])
+    res0 = line.residual(u, None, 0.0)
+    got, _ = Equilibrium._line_search(line, u, du, res0, None, 0.0)
+    trials = [0.5**j * du for j in range(13)]
+    least = min(trials, key=lambda t: np.linalg.norm(line.residual(t, None, 0.0).r))
+    assert got == pytest.approx(least) and line.counters.directional_line_searches == 0
+
+
 def test_a_step_that_does_not_descend_takes_the_least_residual_trial():
     u = np.zeros(2)
     du = -np.linalg.solve(_PenaltyOnALine.A, _PenaltyOnALine.b)  # uphill: du . r(0) > 0
     line = _PenaltyOnALine(c=1.0)  # open all along: |r| grows at every length
     res0 = line.residual(u, None, 0.0)
-    got, _ = Equilibrium._line_search(line, u, du, res0, None, 0.0)
+    got, _ = Equilibrium._line_search(line, u, du, res0, None, 0.0, directional=True)
     trials = [0.5**j * du for j in range(13)]
     least = min(trials, key=lambda t: np.linalg.norm(line.residual(t, None, 0.0).r))
     assert got == pytest.approx(least) and line.counters.directional_line_searches == 0

@@ -417,7 +417,7 @@ class Equilibrium:
         raise AssertionError("unreachable")
 
     def _line_search(
-        self, u, du, res: Residual, base, advance, max_halvings: int = 12, directional: bool = True
+        self, u, du, res: Residual, base, advance, max_halvings: int = 12, directional: bool = False
     ) -> tuple[np.ndarray, Residual]:
         """Backtrack along du while the residual does not fall: stick/slip switches can make a
         full Newton step overshoot and cycle. Cheap: a residual costs one matvec and a contact
