@@ -195,8 +195,10 @@ def _cycling_unless_directional(monkeypatch, directional_converges: bool) -> lis
 
     def newton(self, base, u0, advance, directional=False):
         calls.append(directional)
-        if not directional or not directional_converges:
+        if not directional:
             raise NewtonFailure("cycling")
+        if not directional_converges:
+            raise NewtonFailure("the directional search too")
         return original(self, base, u0, advance, directional=True)
 
     monkeypatch.setattr(Equilibrium, "_newton", newton)
@@ -226,10 +228,11 @@ def test_an_increment_the_directional_search_cannot_save_reports_the_first_failu
     model = build_model(make_case(**COARSE, max_cutbacks=1))
     stepper = _loaded_state(model)
     calls = _cycling_unless_directional(monkeypatch, directional_converges=False)
-    with pytest.raises(ConvergenceError, match="cycling"):
+    with pytest.raises(ConvergenceError, match=r"after 1 cutback\(s\).*last: cycling") as err:
         while stepper.step():
             pass
-    assert True in calls and stepper.counters.directional_rescues == 0
+    assert "directional search too" not in str(err.value)  # the first failure is the one reported
+    assert True in calls and stepper.counters.directional_rescues == 0 and stepper.rescuing is None
 
 
 def test_the_experiments_edge_at_theta_75_forms_its_first_chip():

@@ -457,3 +457,19 @@ def test_a_closed_stdout_neither_tracebacks_nor_costs_the_run_its_folder(tmp_pat
         "run.log",
         "summary.json",
     ]
+
+
+def test_an_atomic_write_gives_the_file_the_users_permissions_without_touching_the_umask(tmp_path, monkeypatch):
+    """The file gets 0666 less the umask, as any file the user creates, and the umask is never set
+    (setting it to read it would race with the ParaView writer's threads creating files)."""
+    import os
+
+    old = os.umask(0o027)
+    try:
+        monkeypatch.setattr(os, "umask", lambda *a: pytest.fail("the umask was set"))
+        write_text_atomic(tmp_path / "a.txt", "x")
+    finally:
+        monkeypatch.undo()
+        os.umask(old)
+    assert (tmp_path / "a.txt").stat().st_mode & 0o777 == 0o640
+    assert (tmp_path / "a.txt").read_text() == "x" and not list(tmp_path.glob(".*.tmp"))

@@ -561,7 +561,7 @@ def _re_equilibrated(model, base, eq: Equilibrium, K, advance: float, counters: 
     except NewtonFailure as why:
         try:
             inc = solve_increment(model, base, eq.with_directional(True), K, advance, counters)
-        except NewtonFailure:
+        except (NewtonFailure, SolverError):
             raise why from None
     counters.directional_rescues += 1
     return replace(inc, equilibrium=inc.equilibrium.with_directional(False))

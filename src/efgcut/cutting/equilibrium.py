@@ -67,7 +67,7 @@ class Counters:
     damage_updates: int = 0  # failure checks absorbed as low-rank updates (no factorisation)
     stick_continuations: int = 0  # failed solves that converged through a softer stick
     directional_line_searches: int = 0  # Newton steps taken where du . r vanishes (|r| found no descent)
-    directional_rescues: int = 0  # increments that failed down to the smallest step, then converged with it
+    directional_rescues: int = 0  # increments (and removals' re-equilibrations) saved by the directional search
     times: dict = field(
         default_factory=lambda: {
             "factorization": 0.0,

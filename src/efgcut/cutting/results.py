@@ -484,8 +484,9 @@ RUN_BLOCK: tuple[tuple[str, str, str], ...] = (
     (
         "n_directional_rescues",
         "-",
-        "increments that failed down to the smallest step (max_cutbacks, min_increment_mm) and converged "
-        "when retried with the directional line search",
+        "increments that failed down to the smallest step (max_cutbacks, min_increment_mm), and "
+        "re-equilibrations after a chip's removal that failed, which converged when retried with the "
+        "directional line search",
     ),
     ("n_factorizations", "-", "numeric factorisations of the tangent"),
     ("n_back_substitutions", "-", "solves with a factorisation"),

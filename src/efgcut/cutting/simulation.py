@@ -380,6 +380,7 @@ class Stepper:
         except NewtonFailure as why:
             return self._cut_back(target, why)
         except SolverError as err:
+            self.rescuing = None  # the cut ends with the factorisation's error, whatever came first
             if not self.chips.records:
                 raise
             # after a chip, what has converged is a result: a factorisation that fails ends the cut

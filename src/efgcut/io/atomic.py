@@ -13,8 +13,8 @@ import io
 import json
 import math
 import os
+import secrets
 import stat
-import tempfile
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -94,16 +94,25 @@ def naming(path: Path):
         raise OSError(err.errno, err.strerror or str(err), str(path)) from err
 
 
+def _new_temporary(path: Path) -> tuple[int, str]:
+    """A new file beside path, open for writing, with the permissions of any file the user creates
+    (0666 less the umask, which the kernel applies: reading the umask means setting it, which
+    would race with other threads creating files, the ParaView writer's)."""
+    while True:
+        tmp = path.parent / f".{path.name}.{secrets.token_hex(6)}.tmp"
+        try:
+            return os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666), str(tmp)
+        except FileExistsError:
+            continue
+
+
 def write_bytes_atomic(path: Path, data: bytes) -> None:
     """Write data to path whole or not at all (`write_target` says which file that replaces)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     path = write_target(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    fd, tmp = _new_temporary(path)
     try:
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
             fh.flush()
