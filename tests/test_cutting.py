@@ -153,8 +153,8 @@ def test_a_failed_newton_converges_again_through_a_softer_stick(monkeypatch, coa
     plain = eq.solve(state, state.u, target)
     original, sticks = Equilibrium._newton, []
 
-    def cycling_once(self, base, u0, advance, directional=False):
-        assert not directional  # the directional search is the last resort, not needed here
+    def cycling_once(self, base, u0, advance):
+        assert not self.directional  # the directional search is the last resort, not needed here
         sticks.append(self.model.contact_law.alpha_t)
         if len(sticks) == 1:
             raise NewtonFailure("stick and slip cycling")
@@ -177,8 +177,8 @@ def test_a_newton_failure_without_friction_or_through_the_softer_stick_is_the_fi
     stepper = _loaded_state(model)
     state, failures, seen = stepper.state, iter(["first", "second"]), []
 
-    def fails(self, base, u0, advance, directional=False):
-        assert not directional  # the least-|r| line search unless the stepper retries
+    def fails(self, base, u0, advance):
+        assert not self.directional  # the least-|r| line search unless the stepper retries
         seen.append(next(failures))
         raise NewtonFailure(seen[-1])
 
@@ -193,13 +193,13 @@ def _cycling_unless_directional(monkeypatch, directional_converges: bool) -> lis
     (or fails too). Returns the list of the directional flags of the calls."""
     original, calls = Equilibrium._newton, []
 
-    def newton(self, base, u0, advance, directional=False):
-        calls.append(directional)
-        if not directional:
+    def newton(self, base, u0, advance):
+        calls.append(self.directional)
+        if not self.directional:
             raise NewtonFailure("cycling")
         if not directional_converges:
             raise NewtonFailure("the directional search too")
-        return original(self, base, u0, advance, directional=True)
+        return original(self, base, u0, advance)
 
     monkeypatch.setattr(Equilibrium, "_newton", newton)
     return calls

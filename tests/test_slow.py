@@ -47,8 +47,8 @@ def test_the_experiments_edge_at_theta_90_cuts_past_the_contact_cycle_that_stopp
     """4,000 nodes, rake 5, a 0.05 mm edge, theta 90, unilateral law with continuous closure,
     tracked growth: at 22.6 um, before the first chip, a contact point under the edge went open ->
     stick -> slip -> open while |r| backtracking took the least bad trial, until the stepper gave
-    up. With the step to where du . r vanishes, tried where the least bad trial and the softer
-    stick have failed, the first chip completes and the cut goes on."""
+    up. With the step to where du . r vanishes, tried once the increment has failed down to its
+    smallest step, the first chip completes and the cut goes on."""
     case = make_case(
         nodes=4000,
         fibre_angle_deg=90.0,

@@ -318,18 +318,27 @@ class Equilibrium:
         self.model, self.K, self.tangent, self.counters = model, stiffness, tangent, counters
         self.force_scale, self.prestress, self.directional = force_scale, prestress, directional
 
+    def _replaced(self, **changes) -> Equilibrium:
+        """This equilibrium with some of its constructor's arguments replaced."""
+        args = dict(
+            model=self.model,
+            stiffness=self.K,
+            tangent=self.tangent,
+            counters=self.counters,
+            force_scale=self.force_scale,
+            prestress=self.prestress,
+            directional=self.directional,
+        )
+        return Equilibrium(**(args | changes))
+
     def with_directional(self, directional: bool) -> Equilibrium:
         """This equilibrium with the directional line search allowed or not."""
-        return Equilibrium(
-            self.model, self.K, self.tangent, self.counters, self.force_scale, self.prestress, directional
-        )
+        return self._replaced(directional=directional)
 
     def on(self, model: CuttingModel) -> Equilibrium:
         """This equilibrium for a model that differs only in what the contact points meet (the
         same stiffness, tangent and contact rows: a chip wedged on the rake face added)."""
-        return Equilibrium(
-            model, self.K, self.tangent, self.counters, self.force_scale, self.prestress, self.directional
-        )
+        return self._replaced(model=model)
 
     def damaged(
         self,
@@ -341,7 +350,7 @@ class Equilibrium:
         """This equilibrium with the stiffness changed by `change` (None: the same stiffness) and
         the given prestress."""
         tangent = self.tangent if change is None else self.tangent.damaged(stiffness, change, base_tangent)
-        return Equilibrium(self.model, stiffness, tangent, self.counters, self.force_scale, prestress, self.directional)
+        return self._replaced(stiffness=stiffness, tangent=tangent, prestress=prestress)
 
     def residual(self, u: np.ndarray, base, advance: float) -> Residual:
         """r(u) at tool advance `advance`, friction measured from the converged state `base`."""
@@ -365,33 +374,24 @@ class Equilibrium:
         the first NewtonFailure if neither gets there. With `directional` the line search may take
         the directional step (`_line_search`; the stepper's last resort for an increment)."""
         try:
-            return self._newton(base, u0, advance, directional=self.directional)
+            return self._newton(base, u0, advance)
         except NewtonFailure as why:
             law = self.model.contact_law
             if law.mu <= 0.0 or law.alpha_t <= 0.0:
                 raise
             softer = replace(law, alpha_t=law.alpha_t / STICK_CONTINUATION)
-            eased = Equilibrium(
-                replace(self.model, contact_law=softer),
-                self.K,
-                self.tangent,
-                self.counters,
-                self.force_scale,
-                self.prestress,
-                self.directional,
-            )
+            eased = self._replaced(model=replace(self.model, contact_law=softer))
             try:
-                start = eased._newton(base, u0, advance, directional=self.directional)
-                result = self._newton(base, start.u, advance, directional=self.directional)
+                start = eased._newton(base, u0, advance)
+                result = self._newton(base, start.u, advance)
             except NewtonFailure:
                 raise why from None
             self.counters.stick_continuations += 1
             return replace(result, iterations=start.iterations + result.iterations)
 
-    def _newton(self, base, u0: np.ndarray, advance: float, directional: bool = False) -> NewtonResult:
+    def _newton(self, base, u0: np.ndarray, advance: float) -> NewtonResult:
         """Full Newton from u0 to a relative residual below case.newton_rtol (at least one
-        iteration); raises NewtonFailure if it does not get there. directional: the line search
-        may take the directional step (`_line_search`)."""
+        iteration); raises NewtonFailure if it does not get there."""
         m, case = self.model, self.model.case
         u = u0.copy()
         floor = max(1e-9 * m.contact_law.alpha_n * m.workpiece.h_fine, self.force_scale)
@@ -413,7 +413,7 @@ class Equilibrium:
             du = self.tangent.correction(res.r, res.response)
             self.counters.times["solve"] += time.perf_counter() - t
             self.counters.newton_iterations += 1
-            u, res = self._line_search(u, du, res, base, advance, directional=directional)
+            u, res = self._line_search(u, du, res, base, advance, directional=self.directional)
         raise AssertionError("unreachable")
 
     def _line_search(
