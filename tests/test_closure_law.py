@@ -266,14 +266,14 @@ def test_every_solve_starts_from_the_offsets_of_its_state(monkeypatch):
     solve = equilibrium.solve_increment
     checked = []
 
-    def checking(model, base, eq, K, target, counters):
+    def checking(model, base, eq, K, target, counters, rate=None):
         expected = prestress_force(model, base.damage)
         if expected is None:
             assert eq.prestress is None
         else:
             np.testing.assert_allclose(eq.prestress, expected, rtol=1e-12, atol=1e-12 * np.abs(expected).max())
             checked.append(target)
-        return solve(model, base, eq, K, target, counters)
+        return solve(model, base, eq, K, target, counters, rate)
 
     monkeypatch.setattr(sim, "solve_increment", checking)
     monkeypatch.setattr(chips, "solve_increment", checking)

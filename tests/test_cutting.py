@@ -555,3 +555,39 @@ def test_a_step_that_does_not_descend_takes_the_least_residual_trial():
     trials = [0.5**j * du for j in range(13)]
     least = min(trials, key=lambda t: np.linalg.norm(line.residual(t, None, 0.0).r))
     assert got == pytest.approx(least) and line.counters.directional_line_searches == 0
+
+
+def test_newton_starts_from_the_extrapolation_only_where_its_residual_is_lower(coarse_model):
+    stepper = _loaded_state(coarse_model)
+    state, eq = stepper.state, stepper.eq
+    assert stepper.rate is not None  # du/da of the last converged increment
+    target = state.advance + coarse_model.case.increment_mm
+
+    def norm(u):
+        return np.linalg.norm(eq.residual(u, state, target).r)
+
+    ahead = eq.start(state, target, stepper.rate)
+    assert ahead is not state.u and norm(ahead) < norm(state.u)
+    assert np.allclose(ahead, state.u + (target - state.advance) * stepper.rate)
+    # an extrapolation that starts worse than base.u is refused, as is none at all
+    assert eq.start(state, target, -10.0 * stepper.rate) is state.u
+    assert eq.start(state, target, None) is state.u
+    assert eq.start(state, state.advance, stepper.rate) is state.u
+
+
+def test_the_extrapolated_start_changes_the_newton_iterations_not_the_equilibria(monkeypatch, coarse_model):
+    """The predictor only moves where Newton starts: the cut reaches the same converged states
+    (forces to the Newton tolerance, the same chip at the same advance) in fewer iterations
+    (measured: 50 against 133 on this cloud)."""
+    model = coarse_model
+    fast = sim.simulate(model)
+    monkeypatch.setattr(Equilibrium, "start", lambda self, base, advance, rate: base.u)
+    plain = sim.simulate(model)
+    assert fast.chip_complete and plain.chip_complete
+    assert fast.advance_at_chip == plain.advance_at_chip
+    assert [r["advance_mm"] for r in fast.history] == [r["advance_mm"] for r in plain.history]
+    tol = 10 * model.case.newton_rtol
+    for a, b in zip(fast.history, plain.history, strict=True):
+        assert a["Fc_N_per_mm"] == pytest.approx(b["Fc_N_per_mm"], rel=tol, abs=tol)
+        assert a["Ft_N_per_mm"] == pytest.approx(b["Ft_N_per_mm"], rel=tol, abs=tol)
+    assert fast.counters.newton_iterations < 0.5 * plain.counters.newton_iterations

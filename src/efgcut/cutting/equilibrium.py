@@ -367,6 +367,22 @@ class Equilibrium:
         self.counters.times["contact"] += time.perf_counter() - t
         return Residual(x, resp, r, f_ext, q.part)
 
+    def start(self, base, advance: float, rate: np.ndarray | None) -> np.ndarray:
+        """Where Newton starts for the tool at `advance`: base.u, or base.u extrapolated along
+        `rate` (du/da) if that has the lower residual. While the tool pushes material of a fixed
+        damage state the response is nearly linear in the advance, and from base.u the first
+        Newton step, sized for the whole advance at once, can open and close contact points that
+        the solution keeps as they were; the line search then creeps through those states
+        (measured: rake 5, theta 0, after the first chip, 15-30 iterations an increment from
+        base.u, docs/benchmarks.md, "Cutting core"). The residual test keeps the extrapolation
+        from starting Newton anywhere worse than it did without it."""
+        if rate is None or not advance > base.advance:
+            return base.u
+        guess = base.u + (advance - base.advance) * rate
+        here = float(np.linalg.norm(self.residual(base.u, base, advance).r))
+        there = float(np.linalg.norm(self.residual(guess, base, advance).r))
+        return guess if there < here else base.u
+
     def solve(self, base, u0: np.ndarray, advance: float) -> NewtonResult:
         """Full Newton from u0 to a relative residual below case.newton_rtol (at least one
         iteration); if that fails and the contact has friction, again from the solution with a
@@ -568,12 +584,19 @@ def _forces(resp: ContactResponse) -> tuple[float, float]:
 
 
 def solve_increment(
-    model: CuttingModel, base: State, eq: Equilibrium, K: sp.csr_matrix, target: float, counters: Counters
+    model: CuttingModel,
+    base: State,
+    eq: Equilibrium,
+    K: sp.csr_matrix,
+    target: float,
+    counters: Counters,
+    rate: np.ndarray | None = None,
 ) -> Increment:
     """Equilibrium at `target`, then failure checks and re-equilibration until nothing changes or
-    the chip is complete; raises NewtonFailure if a solve fails or failure keeps spreading."""
+    the chip is complete; raises NewtonFailure if a solve fails or failure keeps spreading. `rate`
+    (du/da, the last increment's) may start Newton from an extrapolation (`Equilibrium.start`)."""
     case, failure = model.case, model.failure
-    sol = eq.solve(base, base.u, target)
+    sol = eq.solve(base, eq.start(base, target, rate), target)
     law = model.contact_law
     loaded = _forces(sol.response)
     loaded_energy = (

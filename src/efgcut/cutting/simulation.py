@@ -312,6 +312,9 @@ class Stepper:
         self.force_scale = 0.0
         self.energy = EnergyLedger()
         self.response = None  # the contact state of the committed state
+        # du/da of the last converged increment, the predictor of the next one's Newton start
+        # (`Equilibrium.start`); None at the start and after a chip's removal
+        self.rate: np.ndarray | None = None
         self.stiffness_damage = self.state.damage  # the damage self.K is that of
 
     def run(self) -> SimulationResult:
@@ -376,7 +379,7 @@ class Stepper:
         target = self._target()
         eq = self.eq if self.rescuing is None else self.eq.with_directional(True)
         try:
-            inc = solve_increment(self.model, self.state, eq, self.K, target, self.counters)
+            inc = solve_increment(self.model, self.state, eq, self.K, target, self.counters, self.rate)
         except NewtonFailure as why:
             return self._cut_back(target, why)
         except SolverError as err:
@@ -396,6 +399,8 @@ class Stepper:
             inc = replace(inc, equilibrium=inc.equilibrium.with_directional(False))
         self.cutback.succeeded()
         self.counters.increments += 1
+        moved = inc.state.advance - self.state.advance
+        self.rate = (inc.state.u - self.state.u) / moved if moved > 0.0 else None
         self._commit(inc)
         self._account(inc)
         gone = None
@@ -517,6 +522,7 @@ class Stepper:
             self.progress(self.state, row)
         self.chips.restart(self.state)
         self.cutback.restart()
+        self.rate = None
         return True
 
     def _chip_energy(self, gone: np.ndarray, kept_slaves: np.ndarray) -> float:
