@@ -566,13 +566,16 @@ def test_newton_starts_from_the_extrapolation_only_where_its_residual_is_lower(c
     def norm(u):
         return np.linalg.norm(eq.residual(u, state, target).r)
 
+    counted = stepper.counters.extrapolated_starts
     ahead = eq.start(state, target, stepper.rate)
     assert ahead is not state.u and norm(ahead) < norm(state.u)
+    assert stepper.counters.extrapolated_starts == counted + 1
     assert np.allclose(ahead, state.u + (target - state.advance) * stepper.rate)
     # an extrapolation that starts worse than base.u is refused, as is none at all
     assert eq.start(state, target, -10.0 * stepper.rate) is state.u
     assert eq.start(state, target, None) is state.u
     assert eq.start(state, state.advance, stepper.rate) is state.u
+    assert stepper.counters.extrapolated_starts == counted + 1
 
 
 def test_the_extrapolated_start_changes_the_newton_iterations_not_the_equilibria(monkeypatch, coarse_model):
@@ -591,3 +594,4 @@ def test_the_extrapolated_start_changes_the_newton_iterations_not_the_equilibria
         assert a["Fc_N_per_mm"] == pytest.approx(b["Fc_N_per_mm"], rel=tol, abs=tol)
         assert a["Ft_N_per_mm"] == pytest.approx(b["Ft_N_per_mm"], rel=tol, abs=tol)
     assert fast.counters.newton_iterations < 0.5 * plain.counters.newton_iterations
+    assert 0 < fast.counters.extrapolated_starts < fast.counters.increments and plain.counters.extrapolated_starts == 0

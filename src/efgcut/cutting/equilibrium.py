@@ -66,6 +66,7 @@ class Counters:
     failure_loops: int = 0
     damage_updates: int = 0  # failure checks absorbed as low-rank updates (no factorisation)
     stick_continuations: int = 0  # failed solves that converged through a softer stick
+    extrapolated_starts: int = 0  # increments whose Newton started from the extrapolation (`Equilibrium.start`)
     directional_line_searches: int = 0  # Newton steps taken where du . r vanishes (|r| found no descent)
     directional_rescues: int = 0  # increments (and removals' re-equilibrations) saved by the directional search
     times: dict = field(
@@ -381,7 +382,10 @@ class Equilibrium:
         guess = base.u + (advance - base.advance) * rate
         here = float(np.linalg.norm(self.residual(base.u, base, advance).r))
         there = float(np.linalg.norm(self.residual(guess, base, advance).r))
-        return guess if there < here else base.u
+        if not there < here:
+            return base.u
+        self.counters.extrapolated_starts += 1
+        return guess
 
     def solve(self, base, u0: np.ndarray, advance: float) -> NewtonResult:
         """Full Newton from u0 to a relative residual below case.newton_rtol (at least one

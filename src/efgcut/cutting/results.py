@@ -476,6 +476,12 @@ RUN_BLOCK: tuple[tuple[str, str, str], ...] = (
     ("n_cutbacks", "-", "increments retried at half the advance"),
     ("n_stick_continuations", "-", "Newton solves that failed and converged through a softer stick"),
     (
+        "n_extrapolated_starts",
+        "-",
+        "increments whose Newton solve started from the last converged displacement extrapolated along the "
+        "last increment (its residual the lower); the others started from the last converged displacement",
+    ),
+    (
         "n_directional_line_searches",
         "-",
         "Newton steps where no step length lowered the residual's norm, taken to where du . r vanishes "
@@ -518,6 +524,7 @@ def summary(result: SimulationResult, wall_time_s: float) -> dict:
         "n_newton_iterations": c.newton_iterations,
         "n_cutbacks": c.cutbacks,
         "n_stick_continuations": c.stick_continuations,
+        "n_extrapolated_starts": c.extrapolated_starts,
         "n_directional_line_searches": c.directional_line_searches,
         "n_directional_rescues": c.directional_rescues,
         "n_factorizations": c.factorizations,
