@@ -558,30 +558,50 @@ def test_a_step_that_does_not_descend_takes_the_least_residual_trial():
 
 
 def test_newton_starts_from_the_extrapolation_only_where_its_residual_is_lower(coarse_model):
-    stepper = _loaded_state(coarse_model)
+    stepper = _loaded_state(coarse_model, increments=2)
+    before = stepper.state
+    assert stepper.step()
     state, eq = stepper.state, stepper.eq
-    assert stepper.rate is not None  # du/da of the last converged increment
+    # du/da of the last converged increment
+    np.testing.assert_allclose(stepper.rate, (state.u - before.u) / (state.advance - before.advance), rtol=1e-12)
     target = state.advance + coarse_model.case.increment_mm
 
     def norm(u):
         return np.linalg.norm(eq.residual(u, state, target).r)
 
-    counted = stepper.counters.extrapolated_starts
     ahead = eq.start(state, target, stepper.rate)
-    assert ahead is not state.u and norm(ahead) < norm(state.u)
-    assert stepper.counters.extrapolated_starts == counted + 1
-    assert np.allclose(ahead, state.u + (target - state.advance) * stepper.rate)
+    np.testing.assert_allclose(ahead, state.u + (target - state.advance) * stepper.rate, rtol=1e-12)
+    assert norm(ahead) < norm(state.u)
     # an extrapolation that starts worse than base.u is refused, as is none at all
     assert eq.start(state, target, -10.0 * stepper.rate) is state.u
     assert eq.start(state, target, None) is state.u
     assert eq.start(state, state.advance, stepper.rate) is state.u
-    assert stepper.counters.extrapolated_starts == counted + 1
+
+
+def test_a_chips_removal_drops_the_predictor(monkeypatch):
+    """After a removal the workpiece has changed: the next increment starts from the state the
+    re-equilibration left, not from an extrapolation across the removal."""
+    seen = []
+    remove = sim.Stepper._remove
+
+    def removing(self, gone):
+        assert self.rate is not None
+        out = remove(self, gone)
+        seen.append(self.rate)
+        return out
+
+    monkeypatch.setattr(sim.Stepper, "_remove", removing)
+    r = sim.simulate(build_model(make_case(nodes=1200, fibre_angle_deg=45.0, chips=2)))
+    assert len(r.chips) == 2 and seen == [None]
+    assert 0 < r.counters.extrapolated_starts < r.counters.increments
 
 
 def test_the_extrapolated_start_changes_the_newton_iterations_not_the_equilibria(monkeypatch, coarse_model):
-    """The predictor only moves where Newton starts: the cut reaches the same converged states
-    (forces to the Newton tolerance, the same chip at the same advance) in fewer iterations
-    (measured: 50 against 133 on this cloud)."""
+    """Where every increment converges from either start, the predictor only moves where Newton
+    starts: this cut reaches the same converged states (forces to the Newton tolerance, the same
+    chip at the same advance) in fewer iterations (measured: 50 against 133 on this cloud). Where
+    the start decides whether an increment converges or is cut back, the path changes (docs/model.md,
+    sec. 6)."""
     model = coarse_model
     fast = sim.simulate(model)
     monkeypatch.setattr(Equilibrium, "start", lambda self, base, advance, rate: base.u)

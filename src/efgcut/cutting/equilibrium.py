@@ -66,7 +66,7 @@ class Counters:
     failure_loops: int = 0
     damage_updates: int = 0  # failure checks absorbed as low-rank updates (no factorisation)
     stick_continuations: int = 0  # failed solves that converged through a softer stick
-    extrapolated_starts: int = 0  # increments whose Newton started from the extrapolation (`Equilibrium.start`)
+    extrapolated_starts: int = 0  # converged increments whose Newton started from the extrapolation
     directional_line_searches: int = 0  # Newton steps taken where du . r vanishes (|r| found no descent)
     directional_rescues: int = 0  # increments (and removals' re-equilibrations) saved by the directional search
     times: dict = field(
@@ -375,17 +375,16 @@ class Equilibrium:
         Newton step, sized for the whole advance at once, can open and close contact points that
         the solution keeps as they were; the line search then creeps through those states
         (measured: rake 5, theta 0, after the first chip, 15-30 iterations an increment from
-        base.u, docs/benchmarks.md, "Cutting core"). The residual test keeps the extrapolation
-        from starting Newton anywhere worse than it did without it."""
+        base.u, docs/benchmarks.md, "Cutting core"). The residual test refuses an extrapolation
+        that starts further from equilibrium in |r|; |r| is no merit function of a contact
+        residual (`_line_search`), so a start it prefers can still fail where base.u would have
+        converged: the increment is then cut back, as any failed one (no second start)."""
         if rate is None or not advance > base.advance:
             return base.u
         guess = base.u + (advance - base.advance) * rate
         here = float(np.linalg.norm(self.residual(base.u, base, advance).r))
         there = float(np.linalg.norm(self.residual(guess, base, advance).r))
-        if not there < here:
-            return base.u
-        self.counters.extrapolated_starts += 1
-        return guess
+        return guess if there < here else base.u
 
     def solve(self, base, u0: np.ndarray, advance: float) -> NewtonResult:
         """Full Newton from u0 to a relative residual below case.newton_rtol (at least one
@@ -530,6 +529,7 @@ class Increment:
     loaded_energy: float = 0.0
     friction_dissipation: float = 0.0
     closure_release: float = 0.0  # what its checks' closure changes released (energy.closure_release)
+    extrapolated: bool = False  # its Newton started from the extrapolation (`Equilibrium.start`)
 
     def caught_up(self, model: CuttingModel) -> Increment:
         """This increment with its equilibrium and stiffness brought up to its state's damage (the
@@ -596,11 +596,11 @@ def solve_increment(
     counters: Counters,
     rate: np.ndarray | None = None,
 ) -> Increment:
-    """Equilibrium at `target`, then failure checks and re-equilibration until nothing changes or
-    the chip is complete; raises NewtonFailure if a solve fails or failure keeps spreading. `rate`
-    (du/da, the last increment's) may start Newton from an extrapolation (`Equilibrium.start`)."""
+    """Equilibrium at `target` (Newton from `Equilibrium.start`, `rate` the last du/da), then failure
+    checks and re-equilibration until nothing changes or the chip is complete; raises NewtonFailure."""
     case, failure = model.case, model.failure
-    sol = eq.solve(base, eq.start(base, target, rate), target)
+    start = eq.start(base, target, rate)
+    sol = eq.solve(base, start, target)
     law = model.contact_law
     loaded = _forces(sol.response)
     loaded_energy = (
@@ -665,4 +665,5 @@ def solve_increment(
         loaded_energy,
         friction,
         closure,
+        start is not base.u,
     )

@@ -478,8 +478,9 @@ RUN_BLOCK: tuple[tuple[str, str, str], ...] = (
     (
         "n_extrapolated_starts",
         "-",
-        "increments whose Newton solve started from the last converged displacement extrapolated along the "
-        "last increment (its residual the lower); the others started from the last converged displacement",
+        "converged increments whose Newton solve started from the last converged displacement extrapolated "
+        "along the last increment (its residual the lower); the others started from the last converged "
+        "displacement",
     ),
     (
         "n_directional_line_searches",

@@ -399,6 +399,7 @@ class Stepper:
             inc = replace(inc, equilibrium=inc.equilibrium.with_directional(False))
         self.cutback.succeeded()
         self.counters.increments += 1
+        self.counters.extrapolated_starts += inc.extrapolated
         moved = inc.state.advance - self.state.advance
         self.rate = (inc.state.u - self.state.u) / moved if moved > 0.0 else None
         self._commit(inc)
